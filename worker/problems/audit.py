@@ -26,7 +26,7 @@ import pandas as pd
 
 from worker.ocp import Result
 
-from .phase import PhaseSpec
+from .phase import PhaseSpec, applied_torque_function
 
 
 def _split(spec: PhaseSpec, W: np.ndarray):
@@ -60,6 +60,7 @@ def derived_frame(spec: PhaseSpec, W: np.ndarray, p_ocp: np.ndarray, t: np.ndarr
     q, qd, tau, s, qdd, lam = _split(spec, W)
     pm = p_model(spec, p_ocp)
     n = W.shape[1]
+    tau = np.asarray(applied_torque_function(spec).map(n)(q, qd, tau, pm))
     F = m.derived.map(n)
     out = F(q=q, qd=qd, qdd=qdd, tau=tau, lam=lam, s=s, p=pm)
     cols: dict[str, np.ndarray] = {"t": t}
@@ -92,6 +93,7 @@ def energy_audit(
         q, qd, tq, sx, _, _ = _split(spec, W)
         pm = p_model(spec, p_ocp)
         n = W.shape[1]
+        tq = applied_torque_function(spec).map(n)(q, qd, tq, pm)
         Tk, V = m.energy.map(n)(q, qd, pm)
         Pj, Pe = m.power.map(n)(q, qd, tq, sx, pm)
         E = (np.asarray(Tk) + np.asarray(V)).reshape(N, n_fine + 1)

@@ -24,7 +24,7 @@ from worker.sim import build_model
 from worker.sim.multibody import MultibodyModel
 
 from .guess import follow_crank, inverse_dynamics, pose_table, rising_cadence
-from .phase import PhaseSpec, build_phase, names
+from .phase import PhaseSpec, build_phase, names, prescale_guess_torques
 from .settings import ErgometerPredictiveSettings
 
 OBJECTIVE_SCALE = 10.0
@@ -41,6 +41,14 @@ class BuiltProblem:
     guess: Guess
     p_model: dict[str, np.ndarray]  # default model parameter vectors (for p_map numerics)
     crank_state: dict[str, str]  # phase -> name of the crank state
+
+    def __post_init__(self) -> None:
+        # generated guesses carry applied torques (inverse dynamics); the torque state of the
+        # thesis's pre-scaled model is T_pre (phase.prescale_guess_torques)
+        for name, pg in self.guess.phases.items():
+            values = dict(pg.values)
+            prescale_guess_torques(values, self.specs[name], self.p_model[name], pg.t)
+            pg.values = values
 
 
 def build(
@@ -80,6 +88,7 @@ def build(
         capacity_eps=s.capacity_eps,
         loop_tol=s.loop_tol if loop_tol is None else loop_tol,
         baumgarte=s.baumgarte,
+        torque_model=s.torque_model,
     )
     ocp = OCP(
         [build_phase(spec)],

@@ -11,10 +11,15 @@ shifted the crank and the leg angles, and the inertia ran to its bound). W are t
 M_i the nine active joint torques; the time average (1/T) only rescales J. The effective
 crank inertia is a free static parameter (Sec. 4.2.1). The crank torque T_C is the model's
 derived crank torque (pedal forces about the bottom bracket, from the loop-closure
-multipliers). Joint angles are in the Table 3.2 convention (hip = thigh relative to the
-trunk). Bounds of the right-leg joint angles: measured range ± joint_margin (0.25 rad, Sec.
-4.2.2), intersected with Table A.1. The initial state is free (the trial does not start at
-rest necessarily).
+multipliers). Knee and ankle angles are in the Table 3.2 convention. The hip angle is the
+Table 3.2 hip flexion (thigh relative to the trunk) with `hip_reference="trunk"`, or the
+thigh angle from the downward vertical (the model's `thigh_angle_r`) with
+`hip_reference="vertical"`: Sec. 4.1's measured hip angle and StartLab's measured
+`right_hip`. The model's trunk leans ~50° forward, so the two differ by that much and
+cannot be mixed. Bounds of the right-leg joint angles: measured range ± joint_margin
+(0.25 rad, Sec. 4.2.2), intersected with Table A.1 (for a hip angle from the vertical the
+hip coordinate keeps Table A.1's bounds). The initial state is free (the trial does not
+start at rest necessarily).
 """
 
 from __future__ import annotations
@@ -28,12 +33,18 @@ from worker.sim.multibody import MultibodyModel
 
 from .ergometer_predictive import BuiltProblem, motion_values
 from .guess import follow_crank, inverse_dynamics, pose_table
-from .phase import PhaseSpec, build_phase
+from .phase import PhaseSpec, applied_torque, build_phase
 from .settings import ErgometerTrackingSettings
 
 PHASE = "ride"
 SIGNALS = ("crank", "crank_torque", "hip", "knee", "ankle")
 OBJECTIVE_SCALE = 1.0
+HIP_REFERENCES = ("trunk", "vertical")
+# simulated output tracked per signal besides the crank angle, by hip_reference
+TRACKED = {
+    "trunk": ("crank_torque", "joint_angle_hip_r", "joint_angle_knee_r", "joint_angle_ankle_r"),
+    "vertical": ("crank_torque", "thigh_angle_r", "joint_angle_knee_r", "joint_angle_ankle_r"),
+}
 
 
 def trial_arrays(trial: dict) -> tuple[np.ndarray, np.ndarray]:
@@ -57,6 +68,11 @@ def build(
     if s.trial is None:
         raise ValueError("ergometer-tracking needs a trial")
     model = model or build_model("ergometer-free", s.make_athlete(), s.make_bicycle())
+    if s.hip_reference not in HIP_REFERENCES:
+        raise ValueError(f"hip_reference must be one of {HIP_REFERENCES}, not {s.hip_reference!r}")
+    from_vertical = s.hip_reference == "vertical"
+    if from_vertical and "thigh_angle_r" not in model.derived.name_out():
+        raise ValueError(f"model {model.name} has no thigh angle for hip_reference='vertical'")
     t, vals = trial_arrays(s.trial)
     T = float(t[-1]) if s.duration is None else float(s.duration)
     var = vals.var(axis=0)
@@ -70,14 +86,18 @@ def build(
     def lagrange(x, u, z, p, d):
         q, qd, tau = x[:nq], x[nq : 2 * nq], x[2 * nq : 2 * nq + nt]
         qdd, lam = z[:nq], z[nq:]
-        out = model.derived(q=q, qd=qd, qdd=qdd, tau=tau, lam=lam, s=ca.SX(0, 1), p=p)
+        t_s = applied_torque(spec, q, qd, tau, p)  # `spec` (below) exists when this is called
+        out = model.derived(q=q, qd=qd, qdd=qdd, tau=t_s, lam=lam, s=ca.SX(0, 1), p=p)
         th = out["joint_angle"]
-        sim = ca.vertcat(q[0], out["crank_torque"], th[jt[0]], th[jt[1]], th[jt[2]])
+        hip = out["thigh_angle_r"] if from_vertical else th[jt[0]]
+        sim = ca.vertcat(q[0], out["crank_torque"], hip, th[jt[1]], th[jt[2]])
         err = (sim - d) ** 2 / ca.DM(var)
         return (ca.dot(ca.DM(w), err) + s.torque_weight * ca.sumsqr(tau)) / T
 
     qb = {"crank": (0.0, s.crank_upper)}
     for k, name in zip(("hip", "knee", "ankle"), ("hip_r", "knee_r", "ankle_r"), strict=True):
+        if k == "hip" and from_vertical:
+            continue  # the data bound the thigh angle, not the hip coordinate (vs the trunk)
         col = vals[:, SIGNALS.index(k)]
         i = model.q_names.index(name)
         # joint angle = coordinate for the legs of the free-hip model (Table 3.2 convention)
@@ -94,6 +114,7 @@ def build(
         data_names=[f"{k}_exp" for k in SIGNALS],
         data=(t, vals),
         capacity_eps=s.capacity_eps,
+        torque_model=s.torque_model,
         **({} if loop_tol is None else {"loop_tol": loop_tol}),
     )
     p_def = model.p_default
@@ -144,17 +165,13 @@ def pearson_r(a: np.ndarray, b: np.ndarray) -> float:
     return float((a * b).sum() / den) if den > 0 else float("nan")
 
 
-def make_summarize(t_trial: np.ndarray, vals: np.ndarray):
+def make_summarize(t_trial: np.ndarray, vals: np.ndarray, hip_reference: str = "trunk"):
     def summarize(result, derived) -> dict:
         fr, d = result.phase(PHASE).frame, derived[PHASE]
         tt = fr["t"].to_numpy()
-        sim = {
-            "crank": fr["crank"].to_numpy(),
-            "crank_torque": d["crank_torque"].to_numpy(),
-            "hip": d["joint_angle_hip_r"].to_numpy(),
-            "knee": d["joint_angle_knee_r"].to_numpy(),
-            "ankle": d["joint_angle_ankle_r"].to_numpy(),
-        }
+        sim = {"crank": fr["crank"].to_numpy()}
+        for k, col in zip(SIGNALS[1:], TRACKED[hip_reference], strict=True):
+            sim[k] = d[col].to_numpy()
         r = {}
         for i, k in enumerate(SIGNALS):
             r[k] = pearson_r(sim[k], np.interp(tt, t_trial, vals[:, i]))
@@ -162,6 +179,7 @@ def make_summarize(t_trial: np.ndarray, vals: np.ndarray):
             "crank_inertia": result.parameters["crank_inertia"],
             "R": r,
             "R_min_tracked": float(min(r.values())),
+            "hip_reference": hip_reference,
             "thesis": {"crank_inertia": 33.5, "R_tracked_min": 0.995},
         }
 
@@ -187,7 +205,7 @@ def run(settings: ErgometerTrackingSettings, progress=None, model=None):
         report,
         settings.solver,
         settings.to_dict(),
-        make_summarize(t, vals),
+        make_summarize(t, vals, settings.hip_reference),
     )
 
 

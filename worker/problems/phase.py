@@ -2,6 +2,24 @@
 
 Layout of one phase (see `worker.sim.dae`):
     x = [q, q̇, τ, s]   u = τ̇   z = [q̈, λ]
+
+Torque model (`PhaseSpec.torque_model`):
+- "prescaled" (the thesis's own, Figs. 4.5/4.12/5.16: "T_pre, the pre-scaled torque
+  (i.e. before scaling based on joint angle and angular velocity)" and "T_s, the scaled
+  torque"): the state τ is T_pre, bounded by the isometric maxima [-C1_ext, C1_flex] with the
+  activation rate bound on τ̇; the torque applied to the joint is
+      T_s = pos(τ) · cap_flex(θ, θ̇)/C1_flex - neg(τ) · cap_ext(θ, θ̇)/C1_ext
+  (eq. 3.8/3.9 factors; pos/neg smooth positive parts of width TAU_WIDTH, pos - neg = τ
+  exactly, so away from τ = 0 this is the exact sign selection). The capacity enters as a
+  factor, not as 2 n_tau nonlinear inequalities per point. The activation rate bound then
+  limits T_pre, so at high joint speed (capacity factor << 1) a flexion-extension switch
+  takes as long as at rest: with our assumed ACTIVATION_TIME (0.1 s, the thesis gives no
+  number) the 5.5 s ergometer predictive problem (100 HS intervals) converged to θ_f = 51.3
+  rad against 78.7 rad for "capacity" (thesis 79.4), so it is not the default until the
+  thesis's rate bounds are known. On a 1 s problem it needed 35 IPOPT iterations against 58.
+- "capacity" (default): τ is the applied torque itself, bounded by |τ| <= max C1 and by the
+  two smooth path constraints -cap_ext(θ, θ̇) <= τ <= cap_flex(θ, θ̇). Same set of admissible applied
+  torques at each instant; the activation rate bound then acts on T_s instead of T_pre.
     g = [residual (N m, scaled by RESIDUAL_SCALE);
          Φ_q q̈ + Φ̇_q q̇ + 2α Φ_q q̇ + α² φ (m/s², ACC_SCALE)]   (Baumgarte-stabilised)
     h = [φ(q) within ±LOOP_TOL (5e-5 m = 0.05 mm, issue 4);
@@ -31,6 +49,7 @@ import numpy as np
 from worker.ocp import Phase
 from worker.sim.dae import semi_explicit_dae
 from worker.sim.multibody import MultibodyModel
+from worker.sim.smoothing import neg, pos
 
 LOOP_TOL = 5e-5  # m, ±0.05 mm loop-closure band (issue 4; thesis Fig. B.3 showed 0.6 mm)
 RESIDUAL_SCALE = 100.0  # N m, typical generalised force
@@ -63,6 +82,7 @@ class PhaseSpec:
     # model's own (active_torque.OMEGA_EPS)
     capacity_eps: float | None = None
     loop_tol: float = LOOP_TOL
+    torque_model: str = "capacity"  # or "prescaled" (module docstring)
 
 
 def torque_bound(model: MultibodyModel) -> np.ndarray:
@@ -81,18 +101,51 @@ def capacity(model: MultibodyModel, q, qd, p, eps: float | None):
     return cp, cn
 
 
+TORQUE_MODELS = ("prescaled", "capacity")
+TAU_WIDTH = 2.0  # N m, smooth sign split of T_pre (as active_torque.TAU_WIDTH)
+
+
+def applied_torque(spec: PhaseSpec, q, qd, tau, pm):
+    """Torque applied at the joints (T_s) from the torque state (module docstring)."""
+    if spec.torque_model == "capacity":
+        return tau
+    if spec.torque_model != "prescaled":
+        raise ValueError(f"torque_model must be one of {TORQUE_MODELS}")
+    m = spec.model
+    cp, cn = capacity(m, q, qd, pm, spec.capacity_eps)
+    c1p = ca.DM([a.c1_pos for a in m.actuators])
+    c1n = ca.DM([a.c1_neg for a in m.actuators])
+    return pos(tau, TAU_WIDTH) * cp / c1p - neg(tau, TAU_WIDTH) * cn / c1n
+
+
+def applied_torque_function(spec: PhaseSpec) -> ca.Function:
+    """(q, qd, tau, p_model) -> T_s as a CasADi Function (numeric post-processing)."""
+    m = spec.model
+    q, qd = ca.SX.sym("q", m.n_q), ca.SX.sym("qd", m.n_q)
+    tau, pm = ca.SX.sym("tau", m.n_tau), ca.SX.sym("p", len(m.p_default))
+    return ca.Function("applied_torque", [q, qd, tau, pm], [applied_torque(spec, q, qd, tau, pm)])
+
+
 def names(model: MultibodyModel) -> tuple[list[str], list[str], list[str]]:
     dae = semi_explicit_dae(model)
     return dae.x_names, [f"dtau_{n}" for n in model.tau_names], dae.z_names
 
 
-def state_bounds(model: MultibodyModel, q_over: Mapping[str, tuple[float, float]]) -> dict:
+def state_bounds(
+    model: MultibodyModel,
+    q_over: Mapping[str, tuple[float, float]],
+    torque_model: str = "capacity",
+) -> dict:
     b: dict[str, tuple[float, float]] = {}
     for i, n in enumerate(model.q_names):
         b[n] = tuple(q_over.get(n, (model.q_lower[i], model.q_upper[i])))
         b[f"{n}_dot"] = tuple(q_over.get(f"{n}_dot", (model.qd_lower[i], model.qd_upper[i])))
-    for n, t in zip(model.tau_names, torque_bound(model), strict=True):
-        b[f"tau_{n}"] = (-t, t)
+    if torque_model == "prescaled":  # T_pre within the isometric maxima (Sec. 3.4.1)
+        for n, a in zip(model.tau_names, model.actuators, strict=True):
+            b[f"tau_{n}"] = (-a.c1_neg, a.c1_pos)
+    else:
+        for n, t in zip(model.tau_names, torque_bound(model), strict=True):
+            b[f"tau_{n}"] = (-t, t)
     for i, n in enumerate(model.s_names):
         b[n] = (model.s_lower[i], model.s_upper[i])
     return b
@@ -121,22 +174,29 @@ def build_phase(spec: PhaseSpec) -> Phase:
             + 2 * a * m.constraint_velocity(q, qd, pm)
             + a**2 * m.constraints(q, pm)
         )
-        return ca.vertcat(m.residual(q, qd, qdd, tau, lam, s, pm), acc)
+        t_s = applied_torque(spec, q, qd, tau, pm)
+        return ca.vertcat(m.residual(q, qd, qdd, t_s, lam, s, pm), acc)
+
+    cap_rows = spec.torque_model == "capacity"
+    n_cap = 2 * nt if cap_rows else 0
 
     def path(x, u, z, p):
         q, qd, tau, s, qdd, lam = split(x, z)
         pm = spec.p_map(p)
-        cp, cn = capacity(m, q, qd, pm, spec.capacity_eps)
+        cap = []
+        if cap_rows:
+            cp, cn = capacity(m, q, qd, pm, spec.capacity_eps)
+            cap = [tau - cp, -tau - cn]
         extra = [f(q, qd, pm) for _, f, _, _, _ in spec.extra_path]
-        return ca.vertcat(m.constraints(q, pm), tau - cp, -tau - cn, *extra)
+        return ca.vertcat(m.constraints(q, pm), *cap, *extra)
 
     n_extra = len(spec.extra_path)
     tol = spec.loop_tol
-    h_lb = [-tol] * nc + [-np.inf] * (2 * nt) + [e[2] for e in spec.extra_path]
-    h_ub = [tol] * nc + [0.0] * (2 * nt) + [e[3] for e in spec.extra_path]
-    h_scale = [tol] * nc + [CAPACITY_SCALE] * (2 * nt) + [e[4] for e in spec.extra_path]
-    assert len(h_lb) == nc + 2 * nt + n_extra
-    xb = state_bounds(m, spec.q_bounds)
+    h_lb = [-tol] * nc + [-np.inf] * n_cap + [e[2] for e in spec.extra_path]
+    h_ub = [tol] * nc + [0.0] * n_cap + [e[3] for e in spec.extra_path]
+    h_scale = [tol] * nc + [CAPACITY_SCALE] * n_cap + [e[4] for e in spec.extra_path]
+    assert len(h_lb) == nc + n_cap + n_extra
+    xb = state_bounds(m, spec.q_bounds, spec.torque_model)
     x_scale = {k: max(abs(lo), abs(hi), 1e-3) for k, (lo, hi) in xb.items()}
     for n in m.q_names:  # angles: scale ~1 rad rather than the (wide) bound magnitude
         lo, hi = xb[n]
@@ -170,9 +230,34 @@ def build_phase(spec: PhaseSpec) -> Phase:
 
 def path_names(spec: PhaseSpec) -> list[str]:
     m = spec.model
-    return (
-        [f"loop_{c}" for c in m.c_names]
-        + [f"cap_pos_{n}" for n in m.tau_names]
-        + [f"cap_neg_{n}" for n in m.tau_names]
-        + [e[0] for e in spec.extra_path]
+    cap = (
+        [f"cap_pos_{n}" for n in m.tau_names] + [f"cap_neg_{n}" for n in m.tau_names]
+        if spec.torque_model == "capacity"
+        else []
     )
+    return [f"loop_{c}" for c in m.c_names] + cap + [e[0] for e in spec.extra_path]
+
+
+def prescale_guess_torques(values: dict, spec: PhaseSpec, p_model: np.ndarray, t) -> None:
+    """Turn guessed *applied* torques (inverse dynamics) into the torque state of `spec` in
+    place: T_pre = T_s / (cap/C1) of the group the sign selects, within the isometric bounds.
+    No-op for the "capacity" model or when the guess has no torques."""
+    m = spec.model
+    keys = [f"tau_{n}" for n in m.tau_names]
+    if spec.torque_model == "capacity" or not all(k in values for k in keys):
+        return
+    q = np.column_stack([values[n] for n in m.q_names])
+    qd = np.column_stack([values[f"{n}_dot"] for n in m.q_names])
+    tau = np.column_stack([values[k] for k in keys])
+    sq, sqd, sp = ca.SX.sym("q", m.n_q), ca.SX.sym("qd", m.n_q), ca.SX.sym("p", len(p_model))
+    cp, cn = capacity(m, sq, sqd, sp, spec.capacity_eps)
+    F = ca.Function("cap", [sq, sqd, sp], [cp, cn]).map(len(q))
+    cpv, cnv = (np.asarray(v).T for v in F(q.T, qd.T, p_model))
+    c1p = np.array([a.c1_pos for a in m.actuators])
+    c1n = np.array([a.c1_neg for a in m.actuators])
+    fp, fn = np.maximum(cpv / c1p, 1e-3), np.maximum(cnv / c1n, 1e-3)
+    pre = np.clip(np.where(tau >= 0, tau / fp, tau / fn), -c1n, c1p)
+    dpre = np.gradient(pre, np.asarray(t, float), axis=0)
+    for i, k in enumerate(keys):
+        values[k] = pre[:, i]
+        values[f"d{k}"] = dpre[:, i]

@@ -124,6 +124,7 @@ class ErgometerPredictiveSettings(_JsonMixin):
     guess_final_angle: float = 50.0
     guess_hip: tuple[float, float] | None = None
     capacity_eps: float | None = 0.5
+    torque_model: str = "capacity"  # or "prescaled" (thesis T_pre, see phase.py)
     loop_tol: float = LOOP_TOL
     continuation_loop_tol: float | None = 1e-3
     baumgarte: float = BAUMGARTE_ALPHA
@@ -140,6 +141,9 @@ class ErgometerTrackingSettings(_JsonMixin):
     data to the builder directly. weights: W of eq. 4.2; torque_weight: W_M (per N m²).
     inertia_bounds: bounds of the fitted effective crank inertia (kg m²).
     joint_margin: joint bounds = measured range ± joint_margin (Sec. 4.2.2: 0.25 rad).
+    hip_reference: what the trial's hip angle is measured from: "trunk" (Table 3.2 hip
+    flexion) or "vertical" (the thigh from the downward vertical, Sec. 4.1; what StartLab's
+    measured trials give).
     """
 
     athlete: dict = field(default_factory=dict)
@@ -160,8 +164,10 @@ class ErgometerTrackingSettings(_JsonMixin):
     inertia_bounds: tuple[float, float] = (5.0, 80.0)
     inertia_guess: float = 25.0
     joint_margin: float = 0.25
+    hip_reference: str = "trunk"
     crank_upper: float = 150.0
     capacity_eps: float | None = 0.5
+    torque_model: str = "capacity"  # or "prescaled" (thesis T_pre, see phase.py)
     continuation_loop_tol: float | None = 1e-3
     solver: SolverSettings = field(default_factory=lambda: SolverSettings(mesh=100))
 
@@ -190,6 +196,7 @@ class StandingStartSettings(_JsonMixin):
     passive_scale: float = 1.0
     cda: float = 0.0
     capacity_eps: float | None = 0.5
+    torque_model: str = "capacity"  # or "prescaled" (thesis T_pre, see phase.py)
     continuation_loop_tol: float | None = 1e-3
     solver: SolverSettings = field(
         default_factory=lambda: SolverSettings(mesh=200, max_meshes=2, max_iter=1000)

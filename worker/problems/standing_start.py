@@ -109,6 +109,7 @@ def build(
         x0_bounds={f"{n}_dot": (0.0, 0.0) for n in gate.q_names},
         extra_path=[("hip_seat", hip_margin_fun(gate, bike, s.seat_clearance), 0.0, np.inf, 0.05)],
         capacity_eps=s.capacity_eps,
+        torque_model=s.torque_model,
         **tol,
     )
     launch_spec = PhaseSpec(
@@ -119,6 +120,7 @@ def build(
         extra_path=[("hip_seat", hip_margin_fun(track, bike, s.seat_clearance), 0.0, np.inf, 0.05)],
         mayer=lambda x0, xf, T, p: -xf[ix],
         capacity_eps=s.capacity_eps,
+        torque_model=s.torque_model,
         **tol,
     )
 
