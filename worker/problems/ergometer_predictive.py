@@ -23,7 +23,7 @@ from worker.ocp import OCP, Guess, PhaseGuess
 from worker.sim import build_model
 from worker.sim.multibody import MultibodyModel
 
-from .guess import follow_crank, inverse_dynamics, pose_table, rising_cadence
+from .guess import angle_at_cadence, follow_crank, inverse_dynamics, pose_table, rising_cadence
 from .phase import PhaseSpec, build_phase, names, prescale_guess_torques
 from .settings import ErgometerPredictiveSettings
 
@@ -99,7 +99,10 @@ def build(
         objective_scale=OBJECTIVE_SCALE,
     )
     p_num = np.array([p_guess[n] for n in p_names])
-    guess = ergometer_guess(model, p_num, s.duration, s.guess_crank0, s.guess_final_angle)
+    theta_f = s.guess_final_angle
+    if theta_f is None:
+        theta_f = angle_at_cadence(s.guess_crank0, s.guess_final_cadence, s.duration)
+    guess = ergometer_guess(model, p_num, s.duration, s.guess_crank0, theta_f)
     guess.p = p_guess
     return BuiltProblem(
         "ergometer-predictive", ocp, {PHASE: spec}, guess, {PHASE: p_num}, {PHASE: "crank"}

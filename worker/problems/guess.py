@@ -30,6 +30,12 @@ def rising_cadence(t: np.ndarray, theta0: float, theta_f: float, tau_c: float = 
     return theta0 + w_f * (t - tau_c * (1 - e)), w_f * (1 - e), w_f * e / tau_c
 
 
+def angle_at_cadence(theta0: float, omega_f: float, T: float, tau_c: float = TAU_CADENCE) -> float:
+    """θ(T) of the rising-cadence profile whose rate tends to omega_f (inverse of the ω_f
+    choice in `rising_cadence`)."""
+    return float(theta0 + omega_f * (T - tau_c * (1 - np.exp(-T / tau_c))))
+
+
 def pose_table(
     model: MultibodyModel,
     p: np.ndarray,

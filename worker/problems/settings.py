@@ -102,6 +102,12 @@ class ErgometerPredictiveSettings(_JsonMixin):
     crank_upper: total crank angle bound (Table A.1's 55 rad is for the 4 s track launch;
     the thesis ergometer reached 79.4 rad in 5.5 s).
     guess_crank0 / guess_final_angle: rising-cadence guess (Sec. 4.3.2: crank at 75°).
+    guess_final_cadence: when guess_final_angle is None the guess's cadence rises towards
+    this crank rate (rad/s). 19 rad/s (181 rpm) puts the 5.5 s guess at 78 rad, near the
+    thesis's optimum (79.4 rad), and the 1 s guess at 6.4 rad (our 1 s optimum: 6.37 rad).
+    Measured (HS 100 intervals, loose loop band, bench/bench_problems.py machine): 319 IPOPT
+    iterations from this guess against 562 from a 50 rad guess, and a better optimum (79.7
+    against 78.7 rad).
     capacity_eps: width (rad/s) of the concentric/eccentric blend of the torque capacity used
     in the OCP (the model's own 0.02 rad/s made IPOPT crawl: 150 iterations without progress
     on 60 intervals; 0.5 rad/s converged); None = the model's.
@@ -121,7 +127,8 @@ class ErgometerPredictiveSettings(_JsonMixin):
     initial_crank: tuple[float, float] = (0.0, math.pi)
     crank_upper: float = 150.0
     guess_crank0: float = math.radians(75.0)
-    guess_final_angle: float = 50.0
+    guess_final_angle: float | None = None
+    guess_final_cadence: float = 19.0
     guess_hip: tuple[float, float] | None = None
     capacity_eps: float | None = 0.5
     torque_model: str = "capacity"  # or "prescaled" (thesis T_pre, see phase.py)
