@@ -174,14 +174,16 @@ def measured_signals(
     return out
 
 
-# Simulation output column for each compared signal (trajectory + derived outputs).
+# Simulation output column for each compared signal (trajectory + derived outputs), first
+# found. A measured hip angle is the thigh's from the vertical (Sec. 4.1): a model with a trunk
+# gives it as thigh_angle_*, the fixed-hip ergometer's hip joint angle is already that.
 SIM_COLUMNS = {
     "frame_velocity": ("frame_velocity", "x_dot"),
     "cadence": ("crank_dot",),
     "crank_torque": ("crank_torque",),
     "power": ("crank_power",),
-    "right_hip": ("joint_angle_hip_r",),
-    "left_hip": ("joint_angle_hip_l",),
+    "right_hip": ("thigh_angle_r", "joint_angle_hip_r"),
+    "left_hip": ("thigh_angle_l", "joint_angle_hip_l"),
     "right_knee": ("joint_angle_knee_r",),
     "left_knee": ("joint_angle_knee_l",),
     "right_ankle": ("joint_angle_ankle_r",),
@@ -200,20 +202,26 @@ LABELS = {
     "left_knee": "L. Knee",
     "right_ankle": "R. Ankle",
     "left_ankle": "L. Ankle",
-    "elbow": "Elbow",
-    "wrist": "Wrist",
+    "right_elbow": "Elbow",
+    "right_wrist": "Wrist",
 }
 
 
-def compare(measured: pd.DataFrame, simulated: pd.DataFrame) -> dict[str, Any]:
+def compare(
+    measured: pd.DataFrame, simulated: pd.DataFrame, same_crank_angle: bool = False
+) -> dict[str, Any]:
     """R (eq. 4.1) per signal on total crank angle, 5-degree bin curves (Fig. 4.11) and the
-    measured left/right asymmetry (Sec. 5.1.2)."""
+    measured left/right asymmetry (Sec. 5.1.2).
+
+    same_crank_angle: the simulation's crank angle is the trial's own (a fit of this trial,
+    which starts wherever its data window starts): compare at equal crank angle. Otherwise
+    (a simulated start) both are compared on the angle travelled from their first angle."""
     rows, curves = [], {}
     sim_t, sim_angle = simulated["t"].to_numpy(), simulated["crank"].to_numpy()
     m_t, m_angle = measured["t"].to_numpy(), measured["crank_angle"].to_numpy()
-    # Both start from their own initial crank angle: compare on angle travelled.
-    m_angle = m_angle - np.nanmin(m_angle)
-    sim_angle = sim_angle - sim_angle[0]
+    if not same_crank_angle:
+        m_angle = m_angle - np.nanmin(m_angle)
+        sim_angle = sim_angle - sim_angle[0]
     for signal, candidates in SIM_COLUMNS.items():
         col = next((c for c in candidates if c in simulated), None)
         if signal not in measured or col is None:
@@ -264,6 +272,12 @@ def compare(measured: pd.DataFrame, simulated: pd.DataFrame) -> dict[str, Any]:
     }
 
 
+# What the measured hip angle is relative to (ErgometerTrackingSettings.hip_reference): the
+# thigh from the downward vertical (Sec. 4.1; goniometer and marker angles alike), not the
+# Table 3.2 hip flexion of the free-hip model (thigh vs a trunk leaning ~50° forward).
+TRACKING_HIP_REFERENCE = "vertical"
+
+
 def tracking_data(
     measured: pd.DataFrame,
     duration_s: float | None = None,
@@ -271,8 +285,11 @@ def tracking_data(
     onset_rad_s: float = 0.5,
 ) -> dict[str, list[float]]:
     """The ergometer-tracking problem's trial (t, crank, crank_torque, hip, knee, ankle; s,
-    rad, N m; right leg, Table 3.2 angles) from measured signals: from crank-motion onset,
-    resampled at `rate_hz`, for `duration_s` (default: to the end of the torque record)."""
+    rad, N m; right leg; knee and ankle in Table 3.2's convention, hip = thigh from the
+    vertical, see TRACKING_HIP_REFERENCE) from measured signals: from crank-motion onset (or
+    the first instant all are measured), resampled at `rate_hz`, for `duration_s` (default:
+    to the end of the shortest record). The crank angle stays total crank angle on the
+    trial's scale (not re-zeroed), so a fit can be compared with the trial at equal angle."""
     need = ["crank_torque", "right_hip", "right_knee", "right_ankle"]
     missing = [c for c in need if c not in measured]
     if missing:

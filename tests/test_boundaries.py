@@ -27,3 +27,55 @@ def test_worker_handlers_match_api_job_kinds():
     from worker.jobs.handlers import HANDLERS
 
     assert set(HANDLERS) == set(JOB_KINDS)
+
+
+def test_a_request_commits_before_its_response_is_sent(app, client, coach, deployment):
+    """A client that acts on a response must see its writes: POST /sync then POST /jobs
+    (tracking) got 409 "not synchronised" when the session committed after the response
+    was sent (FastAPI's default scope of a dependency with yield)."""
+    import json
+
+    import anyio
+    from sqlalchemy import func, select
+
+    from backend.db.engine import session_scope
+    from backend.db.models import Athlete
+
+    def athletes() -> int:
+        with session_scope(deployment.effective_database_url) as db:
+            return db.scalar(select(func.count()).select_from(Athlete))
+
+    body = json.dumps({"name": "Rider", "sex": "female", "height_m": 1.7, "mass_kg": 64.0})
+    scope = {
+        "type": "http",
+        "asgi": {"version": "3.0"},
+        "http_version": "1.1",
+        "method": "POST",
+        "scheme": "http",
+        "path": "/api/athletes",
+        "raw_path": b"/api/athletes",
+        "query_string": b"",
+        "root_path": "",
+        "headers": [
+            (b"host", b"testserver"),
+            (b"content-type", b"application/json"),
+            (b"authorization", coach.headers["Authorization"].encode()),
+        ],
+        "client": ("127.0.0.1", 1),
+        "server": ("testserver", 80),
+        "state": {},
+    }
+    before = athletes()
+    seen: dict[str, int] = {}
+
+    async def receive() -> dict:
+        return {"type": "http.request", "body": body.encode(), "more_body": False}
+
+    async def send(message: dict) -> None:
+        if message["type"] == "http.response.start":
+            seen["status"] = message["status"]
+            seen["athletes"] = await anyio.to_thread.run_sync(athletes)
+
+    anyio.run(app, scope, receive, send)
+    assert seen["status"] == 201
+    assert seen["athletes"] == before + 1  # visible to others when the client hears back

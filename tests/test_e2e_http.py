@@ -1,6 +1,7 @@
 """The coach/scientist story as a plain HTTP client against a running `startlab up`, on both
 backends: log in → athlete → upload a synthetic multi-device trial → sync → simulation job
-followed over server-sent events to 100 % → comparison table → trajectory download."""
+followed over server-sent events to 100 % → comparison table → trajectory download; then the
+same for a tracking job fitted to an uploaded, synchronised ergometer sprint."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ import subprocess
 import sys
 
 import httpx
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -102,6 +104,20 @@ def _login(url: str, creds, env) -> dict[str, str]:  # noqa: ANN001
     return {"Authorization": f"Bearer {r.json()['access_token']}"}
 
 
+def _follow_to_success(c: httpx.Client, job_id: int) -> None:
+    """Follow a job's server-sent events to the end: queued → succeeded, solver iterations
+    reported, progress reaching 100 %."""
+    events = []
+    with c.stream("GET", f"api/jobs/{job_id}/stream", timeout=300) as r:
+        for line in r.iter_lines():
+            if line.startswith("data: "):
+                events.append(json.loads(line[6:]))
+    statuses = [e["data"]["status"] for e in events if e["kind"] == "status"]
+    assert statuses[0] == "queued" and statuses[-1] == "succeeded", (statuses, events[-3:])
+    assert any(e["kind"] == "progress" and e["data"].get("iteration", 0) > 0 for e in events)
+    assert [e for e in events if e["kind"] == "progress"][-1]["data"]["percent"] == 100
+
+
 @pytest.mark.slow
 @pytest.mark.timeout(600)
 def test_coach_story_over_http(server, tmp_path):
@@ -146,17 +162,74 @@ def test_coach_story_over_http(server, tmp_path):
             },
         },
     ).json()
-    events = []
-    with c.stream("GET", f"api/jobs/{job['id']}/stream", timeout=300) as r:
-        for line in r.iter_lines():
-            if line.startswith("data: "):
-                events.append(json.loads(line[6:]))
-    statuses = [e["data"]["status"] for e in events if e["kind"] == "status"]
-    assert statuses[0] == "queued" and statuses[-1] == "succeeded", statuses
-    assert any(e["kind"] == "progress" and e["data"].get("iteration", 0) > 0 for e in events)
-    assert [e for e in events if e["kind"] == "progress"][-1]["data"]["percent"] == 100
+    _follow_to_success(c, job["id"])
 
     comp = c.get(f"api/jobs/{job['id']}/comparison", params={"trial_id": trial["id"]}).json()
     assert {"Cadence", "Crank Torque", "Power"} <= {row["label"] for row in comp["table"]}
     traj = pd.read_csv(io.StringIO(c.get(f"api/jobs/{job['id']}/result/trajectory").text))
     assert len(traj) > 10 and {"t", "crank", "crank_torque"} <= set(traj.columns)
+
+    # Data tracking (Sec. 4.2.2) of an instrumented ergometer sprint: crank IMU (angle),
+    # power-meter cranks (torque, reed), goniometers (joint angles).
+    erg = c.post(
+        "api/trials", json={"session_id": session["id"], "kind": "ergometer_seated"}
+    ).json()
+    folder = tmp_path / "ergometer"
+    write_synthetic_trial(
+        folder,
+        seed=33,
+        scenario="ergometer",
+        duration_s=5.0,
+        devices=("crank_imu", "crank_pm", "goniometer"),
+    )
+    for path in sorted(folder.glob("*.csv")):
+        r = c.post(
+            f"api/trials/{erg['id']}/recordings", files={"file": (path.name, path.read_bytes())}
+        )
+        assert r.status_code == 201, (path.name, r.text)
+    sync = c.post(f"api/trials/{erg['id']}/sync")
+    assert sync.status_code == 200 and not sync.json()["unsynchronised"], sync.text
+
+    r = c.post(
+        "api/jobs",
+        json={
+            "kind": "ergometer-tracking",
+            "athlete_id": athlete["id"],
+            "trial_id": erg["id"],
+            "settings": {"duration": 1.0, "solver": {"mesh": 15, "max_meshes": 2}},
+        },
+    )
+    assert r.status_code == 202, r.text
+    track = r.json()
+    measured = track["settings"]["trial"]  # the 1 s window the API cut from the trial
+    assert track["settings"]["hip_reference"] == "vertical"
+    _follow_to_success(c, track["id"])
+
+    summary = c.get(f"api/jobs/{track['id']}").json()["result"]
+    assert summary["success"], summary["status"]
+    assert set(summary["R"]) == {"crank", "crank_torque", "hip", "knee", "ankle"}
+    # The synthetic rider pedals within the model's reach, except the ankle beyond Table
+    # A.1's 0.65 rad dorsiflexion bound: the fit must follow every tracked signal closely.
+    assert min(summary["R"][k] for k in ("crank", "crank_torque", "hip", "knee")) > 0.95
+    assert summary["R"]["ankle"] > 0.8
+
+    comp = c.get(f"api/jobs/{track['id']}/comparison", params={"trial_id": erg["id"]}).json()
+    assert comp["same_crank_angle"]  # a fit of this trial: compared at equal crank angle
+    rows = {row["label"]: row for row in comp["table"]}
+    assert {"Cadence", "Crank Torque", "Power", "R. Hip", "R. Knee", "R. Ankle"} <= set(rows)
+    for label in ("Crank Torque", "Power", "R. Hip", "R. Knee"):
+        assert rows[label]["R"] > 0.95, (label, rows[label])
+    assert rows["R. Ankle"]["R"] > 0.8, rows["R. Ankle"]
+    # cadence is not tracked itself: the tracked angle's rate against the gyro's
+    assert rows["Cadence"]["R"] > 0.8, rows["Cadence"]
+    for label in ("R. Hip", "R. Knee"):  # rad: at the same crank angle, the same leg pose
+        assert rows[label]["rms"] < 0.1, (label, rows[label])
+    # over the whole fitted window (1 s of a rising cadence: > 5 rad of crank angle)
+    assert rows["Crank Torque"]["angle_to_rad"] - rows["Crank Torque"]["angle_from_rad"] > 5.0
+
+    traj = pd.read_csv(io.StringIO(c.get(f"api/jobs/{track['id']}/result/trajectory").text))
+    assert len(traj) > 10
+    assert {"t", "crank", "crank_torque", "joint_angle_knee_r", "hip_r"} <= set(traj.columns)
+    # The crank follows the measured one well within the tracking's σ_θ = 0.1 rad.
+    err = traj["crank"] - np.interp(traj["t"], measured["t"], measured["crank"])
+    assert np.sqrt(np.mean(err**2)) < 0.05, np.sqrt(np.mean(err**2))

@@ -72,6 +72,37 @@ def test_trial_compared_with_its_truth_gives_near_perfect_R(signals):
     assert out["asymmetry"]["peak_torque"] > 0
 
 
+def test_a_fit_of_the_trial_is_compared_at_equal_crank_angle(signals):
+    """A tracking fit starts wherever its data window starts (mid-trial, at the trial's own
+    crank angle): compared from both first angles it was shifted by the angle turned before
+    the window, and R of torque and joint angles came out near zero or negative."""
+    measured, true, _ = signals
+    window = true[(true["time_s"] >= 4.0) & (true["time_s"] < 5.0)]
+    fit = pd.DataFrame(
+        {
+            "t": window["time_s"] - 4.0,
+            "crank": window["crank_angle_rad"],
+            "crank_torque": window["left_torque_Nm"] + window["right_torque_Nm"],
+            "joint_angle_knee_r": window["right_knee_rad"],
+            # a model with a trunk: its hip joint angle is not the measured (thigh vs the
+            # vertical) hip angle, its thigh angle is
+            "joint_angle_hip_r": window["right_hip_rad"] * 0.0 + 2.0,
+            "thigh_angle_r": window["right_hip_rad"],
+            "joint_angle_elbow": window["right_elbow_rad"],
+        }
+    )
+    r = {row["signal"]: row for row in compare(measured, fit, same_crank_angle=True)["table"]}
+    assert {"crank_torque", "right_knee", "right_hip", "right_elbow"} <= set(r)
+    for signal in ("crank_torque", "right_knee", "right_hip", "right_elbow"):
+        assert r[signal]["R"] > 0.97, (signal, r[signal])
+    assert r["right_elbow"]["label"] == "Elbow"
+    assert r["right_knee"]["rms"] < np.radians(2.0)
+    turned = np.interp(4.0, true["time_s"], true["crank_angle_rad"])
+    assert r["crank_torque"]["angle_from_rad"] == pytest.approx(turned, abs=0.05)
+    shifted = {row["signal"]: row["R"] for row in compare(measured, fit)["table"]}
+    assert shifted["right_knee"] < 0.9 and shifted["crank_torque"] < 0.5  # as it used to be
+
+
 def test_signals_need_a_synchronised_trial(client, coach, synthetic):  # noqa: F811
     folder, _ = synthetic
     trial_id, _ = upload_trial(client, coach, folder)
@@ -103,6 +134,7 @@ def test_tracking_job_takes_its_measured_trial_from_the_synced_streams(
         r = c.post("/api/jobs", json=body, headers=coach.headers)
         assert r.status_code == 202, r.text
         data = r.json()["settings"]["trial"]
+        assert r.json()["settings"]["hip_reference"] == "vertical"  # measured: thigh vs vertical
         c.post(f"/api/jobs/{r.json()['id']}/cancel", headers=coach.headers)
     t = np.asarray(data["t"])
     assert t[0] == 0 and 1.9 < t[-1] <= 2.0

@@ -36,7 +36,9 @@ def get_db(request: Request) -> Iterator[Session]:
         db.close()
 
 
-DB = Annotated[Session, Depends(get_db)]
+# scope="function": commit when the endpoint returns, before the response is sent (the
+# default, "request", commits after it: a client acting on the response raced the commit).
+DB = Annotated[Session, Depends(get_db, scope="function")]
 AppSettings = Annotated[Settings, Depends(get_app_settings)]
 
 

@@ -51,6 +51,59 @@ def test_synthetic_trial_noise_and_pearson():
         et.trial_arrays({"t": [0, 1, 2], "crank": [0, 1, 2]})
 
 
+def _pedalling_trial(hip_from_vertical: bool) -> dict:
+    """A revolution of the synthetic ergometer rider's right leg (StartLab's measured
+    convention: hip = thigh from the vertical), or its hip shifted by a 45° trunk lean."""
+    from backend.ingest.synth import make_truth
+
+    tr = make_truth(4.0, np.random.default_rng(0))
+    sel = (tr.t >= 3.0) & (tr.t < 4.0)
+    lean = 0.0 if hip_from_vertical else np.radians(45.0)
+    torque = tr.left_torque + tr.right_torque
+    return {
+        "t": (tr.t[sel][::10] - 3.0).tolist(),
+        "crank": tr.theta[sel][::10].tolist(),
+        "crank_torque": torque[sel][::10].tolist(),
+        "hip": (tr.joints["right_hip"][sel][::10] + lean).tolist(),
+        "knee": tr.joints["right_knee"][sel][::10].tolist(),
+        "ankle": tr.joints["right_ankle"][sel][::10].tolist(),
+    }
+
+
+def test_tracking_a_hip_angle_from_the_vertical_tracks_the_thigh():
+    """A measured hip angle (thigh vs the vertical, Sec. 4.1) tracked and bounded as the hip
+    joint angle (thigh vs a trunk leaning ~50° forward) excluded the model's pedalling poses:
+    tracking an uploaded synthetic trial ended Infeasible_Problem_Detected. With
+    hip_reference="vertical" the model's thigh angle is tracked and the hip joint keeps
+    Table A.1's bounds."""
+    from worker.sim import build_model
+
+    s = ErgometerTrackingSettings(trial=_pedalling_trial(True), hip_reference="vertical")
+    model = build_model("ergometer-free", s.make_athlete(), s.make_bicycle())
+    i = model.q_names.index("hip_r")
+    thigh = np.asarray(s.trial["hip"])
+    default = model.derived(
+        q=model.q_default,
+        qd=np.zeros(model.n_q),
+        qdd=np.zeros(model.n_q),
+        tau=np.zeros(model.n_tau),
+        lam=np.zeros(model.n_c),
+        s=[],
+        p=model.p_default,
+    )
+    # the model's own pose: its thigh within the measured range, its hip joint angle not
+    assert thigh.min() - 0.25 < float(default["thigh_angle_r"]) < thigh.max() + 0.25
+    assert model.q_default[i] > thigh.max() + 0.25
+    spec = et.build(s, model).specs[et.PHASE]
+    assert "hip_r" not in spec.q_bounds  # Table A.1's
+    assert spec.q_bounds["knee_r"][0] > model.q_lower[model.q_names.index("knee_r")]
+    trunk = ErgometerTrackingSettings(trial=_pedalling_trial(False))
+    lo, hi = et.build(trunk, model).specs[et.PHASE].q_bounds["hip_r"]
+    assert lo < model.q_default[i] < hi  # Table 3.2 data: measured range ± margin
+    with pytest.raises(ValueError, match="hip_reference"):
+        et.build(ErgometerTrackingSettings(trial=s.trial, hip_reference="pelvis"), model)
+
+
 @pytest.mark.slow
 def test_standing_start_two_phases_continuous_at_release():
     s = StandingStartSettings(

@@ -219,6 +219,21 @@ def test_hip_velocity_output_is_the_time_derivative(models):
     assert np.allclose(np.array(d["hip_rel_bb"]).ravel(), e.p_default[:2])
 
 
+def test_free_hip_thigh_angles_are_from_the_vertical_not_the_trunk(models):
+    """thigh_angle_* is the hip angle as Sec. 4.1 measures it (hip->knee vs the downward
+    vertical); the hip joint angle is relative to the trunk, ~50° forward on the bike."""
+    m = models["ergometer-free"]
+    q, p = m.q_default, m.p_default
+    z = dict(qd=np.zeros(m.n_q), qdd=np.zeros(m.n_q), tau=np.zeros(m.n_tau), lam=np.zeros(m.n_c))
+    d = m.derived(q=q, s=[], p=p, **z)
+    pts = m.points(q=q, p=p)
+    for tag in ("r", "l"):
+        dx, dz = np.array(pts[f"knee_{tag}"] - pts[f"hip_{tag}"]).ravel()
+        assert float(d[f"thigh_angle_{tag}"]) == pytest.approx(np.arctan2(dx, -dz), abs=1e-12)
+    lean = float(d["joint_angle"][m.tau_names.index("hip_r")] - d["thigh_angle_r"])
+    assert np.radians(35) < lean < np.radians(65)
+
+
 def test_track_slips_stay_finite_starting_from_rest(models):
     """Eq. 3.5's purpose: from V_x = 0 the slip states stay finite and small."""
     m = models["track"]

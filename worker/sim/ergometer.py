@@ -167,6 +167,10 @@ def build_ergometer_free_hip(
     b.derived_exprs.update(pedal_outputs(b, bb, pr, pl, crank, bike.crank_length))
     b.derived_exprs["hip_rel_bb"] = hip
     b.derived_exprs["hip_rel_bb_velocity"] = b.velocity(hip)
+    # Thigh angles from the downward vertical, forward + (the hip angle as Sec. 4.1 measures
+    # it; the hip joint angle is relative to the trunk)
+    for tag in ("r", "l"):
+        b.derived_exprs[f"thigh_angle_{tag}"] = arm.phi_trunk + b.qi(f"hip_{tag}")
     pts = {"bb": ca.SX(bb), "pedal_r": pr, "pedal_l": pl}
     _points(b, pts, legs, (arm, xyph, hip))
     p_default = np.array([ERGOMETER_INERTIA, bike.handlebar[0], bike.handlebar[1], 0.0, 1.0])

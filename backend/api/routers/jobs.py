@@ -77,7 +77,7 @@ def submit_job(
     if body.trial_id is not None:
         trial = get_owned(db, Trial, body.trial_id, user)
         if body.kind == "ergometer-tracking" and "trial" not in job_settings:
-            job_settings["trial"] = _tracking_trial(db, trial, settings, job_settings)
+            _add_tracking_trial(db, trial, settings, job_settings)
     if body.idempotency_key:
         existing = find_by_idempotency_key(db, user.team_id, body.idempotency_key)
         if existing is not None:
@@ -116,16 +116,18 @@ def submit_job(
     return _out(db, job)
 
 
-def _tracking_trial(db: DB, trial: Trial, settings: AppSettings, job_settings: dict) -> dict:
-    """The measured trial a tracking job fits, from the trial's synchronised streams."""
-    from backend.trial_signals import measured_signals, tracking_data
+def _add_tracking_trial(db: DB, trial: Trial, settings: AppSettings, job_settings: dict) -> None:
+    """The measured trial a tracking job fits, from the trial's synchronised streams, and
+    the convention of its hip angle (unless the submitter chose one)."""
+    from backend.trial_signals import TRACKING_HIP_REFERENCE, measured_signals, tracking_data
     from backend.trial_sync import SyncError
 
     try:
         measured = measured_signals(db, trial, settings.files_dir)
-        return tracking_data(measured, job_settings.get("duration"))
+        job_settings["trial"] = tracking_data(measured, job_settings.get("duration"))
     except SyncError as exc:
         raise ApiProblem(409, "Trial not ready for tracking", str(exc)) from None
+    job_settings.setdefault("hip_reference", TRACKING_HIP_REFERENCE)
 
 
 def _invalid(exc: ValidationError, prefix: list) -> ApiProblem:

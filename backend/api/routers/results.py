@@ -69,13 +69,18 @@ def comparison(
     from backend.trial_sync import SyncError
 
     trial = get_owned(db, Trial, trial_id, user)
-    _, folder = _result_dir(db, job_id, user, settings)
+    result, folder = _result_dir(db, job_id, user, settings)
     simulated = _trajectory(folder, None)
     try:
         measured = measured_signals(db, trial, settings.files_dir)
     except SyncError as exc:
         raise HTTPException(409, str(exc)) from None
-    return {"job_id": job_id, "trial_id": trial_id, **compare(measured, simulated)}
+    # A tracking fit of this very trial follows its measured crank angle from wherever the
+    # fitted window starts: compare at equal angle, not from both first angles.
+    job = get_owned(db, Job, job_id, user)
+    fit_of_trial = result.kind == "ergometer-tracking" and job.trial_id == trial_id
+    out = compare(measured, simulated, same_crank_angle=fit_of_trial)
+    return {"job_id": job_id, "trial_id": trial_id, "same_crank_angle": fit_of_trial, **out}
 
 
 @router.get("/{job_id}/result/files/{name}", response_class=FileResponse)
