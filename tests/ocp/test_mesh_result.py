@@ -84,6 +84,14 @@ def test_result_save_load_roundtrip(tmp_path):
     back = Result.load(d)
     assert back.objective == r.objective and back.scheme == r.scheme
     pd.testing.assert_frame_equal(back.phases["second"].frame, r.phases["second"].frame)
+    # In memory the scheme's polynomials reproduce the stored collocation points; a loaded
+    # result has only the points and refuses to pretend otherwise.
+    fr = r.phases["second"].frame
+    W, T = r.sample("second", fr["tau"].to_numpy())
+    np.testing.assert_allclose(W[:3], fr[["x", "v", "e"]].to_numpy().T, atol=1e-10)
+    assert r.can_sample and not back.can_sample
+    with pytest.raises(ValueError, match="in-memory"):
+        back.sample("second", [0.5])
     # A loaded result still warm-starts (linear interpolation of stored points).
     again = solve(pr.two_phase_energy(True), mesh=8, guess=back.to_guess())
     assert again.success and again.stats["iterations"] <= r.stats["iterations"]

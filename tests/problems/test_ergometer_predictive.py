@@ -67,7 +67,7 @@ def test_loop_constraints_on_fine_sampling(solved):
     mesh = res.phase().mesh
     s = np.linspace(0, 1, 41)
     tau = (mesh[:-1, None] + np.diff(mesh)[:, None] * s).ravel()
-    W, _ = res._sampler("ride", tau)
+    W, _ = res.sample("ride", tau)
     q = W[: spec.model.n_q]
     pm = p_model(spec, np.array(list(res.parameters.values())))
     phi = np.asarray(spec.model.constraints.map(q.shape[1])(q, pm))

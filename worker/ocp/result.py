@@ -93,6 +93,20 @@ class Result:
     def phase(self, name: str | None = None) -> PhaseTrajectory:
         return self.phases[name] if name is not None else next(iter(self.phases.values()))
 
+    @property
+    def can_sample(self) -> bool:
+        """True while the scheme's interpolating polynomials are in memory (not after load)."""
+        return self._sampler is not None
+
+    def sample(self, phase: str, tau) -> tuple[np.ndarray, float]:
+        """(W, T): states, controls and algebraics (rows, unscaled) of `phase` at normalised
+        times `tau` in [0, 1] from the scheme's own interpolating polynomials (Hermite cubic
+        states for Hermite-Simpson, linear controls), and the phase duration. Only for an
+        in-memory result (`can_sample`); a loaded one holds the collocation points only."""
+        if self._sampler is None:
+            raise ValueError("sampling needs the in-memory Result (interpolating polynomials)")
+        return self._sampler(phase, np.asarray(tau, float))
+
     def to_guess(self, with_duals: bool = False) -> Guess:
         """Warm-start guess. In memory it samples the scheme's own polynomials (exact onto a
         new mesh); after `load` it interpolates the stored points linearly. Duals only help on

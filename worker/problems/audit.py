@@ -78,7 +78,7 @@ def energy_audit(
     n_fine: int = 10,
 ) -> dict:
     """Per-interval and total work-energy gaps (J) of an in-memory engine Result."""
-    if result._sampler is None:
+    if not result.can_sample:
         raise ValueError("energy_audit needs the in-memory Result (interpolating polynomials)")
     p_ocp = np.array(list(result.parameters.values()), float)
     per_phase, total, positive, work_abs = {}, 0.0, 0.0, 0.0
@@ -89,7 +89,7 @@ def energy_audit(
         N = len(mesh) - 1
         s = np.linspace(0.0, 1.0, n_fine + 1)
         tau = (mesh[:-1, None] + np.diff(mesh)[:, None] * s[None, :]).ravel()
-        W, _ = result._sampler(name, tau)
+        W, _ = result.sample(name, tau)
         q, qd, tq, sx, _, _ = _split(spec, W)
         pm = p_model(spec, p_ocp)
         n = W.shape[1]
@@ -143,7 +143,7 @@ def loop_error(result: Result, specs: dict[str, PhaseSpec], n_fine: int = 10) ->
         mesh = result.phases[name].mesh
         s = np.linspace(0.0, 1.0, n_fine + 1)
         tau = (mesh[:-1, None] + np.diff(mesh)[:, None] * s[None, :]).ravel()
-        W, _ = result._sampler(name, tau)
+        W, _ = result.sample(name, tau)
         q = W[: m.n_q]
         phi = np.asarray(m.constraints.map(W.shape[1])(q, p_model(spec, p_ocp)))
         worst = max(worst, float(np.abs(phi).max()))
