@@ -2,9 +2,18 @@
 by StartLab's engine (worker/ocp) in one run; prints both objectives and the time ratio.
 
     OMP_NUM_THREADS=1 .venv/bin/python bench/peer_moco.py [--intervals 50] [--duration 2]
-        [--tol 1e-6] [--effort-weight 1e-3] [--kcm Bordalba2023|Posa2016]
-        [--moco-hessian limited-memory|exact] [--moco-parallel N] [--moco-dynamics explicit]
-        [--only startlab|moco] [--json FILE]
+        [--tol 1e-6] [--max-iter 1000] [--effort-weight 1e-3] [--guess-final-angle 15]
+        [--kcm Bordalba2023|Posa2016] [--moco-hessian limited-memory|exact]
+        [--moco-parallel 1] [--moco-dynamics explicit|implicit] [--only startlab|moco]
+        [--moco-log FILE] [--json FILE]
+
+Prints a model check (q̈ of Simbody vs StartLab at 5 states on the constraint manifold), a
+table per engine (status, iterations, setup / build / solve / total wall time, process CPU
+time, objective and its two terms, loop-closure error of the solution measured with StartLab's
+constraint function), the time ratio, the largest difference of the two crank-angle (and all
+coordinate) trajectories at the common collocation points, Moco self-checks, and, when the
+objectives differ, a StartLab solve started from Moco's solution (is Moco's point a local
+optimum of StartLab's NLP too, or did Moco stop short?).
 
 Needs `pip install -e ".[peer]"` (opensim==4.6, which ships Moco) for the Moco half; without
 it the StartLab half still runs and the Moco column says why it is missing.
@@ -44,7 +53,14 @@ What differs (each engine's own way of doing the same thing)
   correction) between them.
 * Derivatives: StartLab gives IPOPT an exact Hessian from CasADi SX; Moco differentiates
   Simbody callbacks by finite differences and (by default) uses IPOPT's limited-memory BFGS
-  Hessian.
+  Hessian. Threads: StartLab serial; Moco its default `parallel` = all cores (2 here), so
+  compare the process CPU times too.
+* Multipliers: free in StartLab; Moco bounds them (default ±1000, which StartLab's optimum,
+  with pedal forces up to ~2.8 kN, violates: evaluated at that optimum, Moco's acceleration-
+  level constraint errors were ~1e3 m/s²). Set here to ±MULTIPLIER_BOUND, and the multiplier
+  guess is Simbody's forward-dynamics λ at the guess (Moco's default guess is 0).
+* Moco's final-angle goal needs a no-op Position-stage goal (see `run_moco`): without it the
+  MocoFinalOutputGoal of opensim 4.6 read a stale state (it reported -θ(0) for the guess).
 * The OpenSim crank body has 1 kg at the bottom bracket (OpenSim refuses a massless body with
   inertia); its COM is on the fixed axis, so this changes nothing in the dynamics.
 * OpenSim is 3-D: the pedal pins are PointOnLineConstraints along the lateral axis (2
@@ -645,7 +661,7 @@ def main() -> None:
     ap.add_argument("--intervals", type=int, default=50)
     ap.add_argument("--duration", type=float, default=2.0)
     ap.add_argument("--tol", type=float, default=1e-6)
-    ap.add_argument("--max-iter", type=int, default=3000)
+    ap.add_argument("--max-iter", type=int, default=1000)
     ap.add_argument("--effort-weight", type=float, default=1e-3)
     ap.add_argument("--guess-final-angle", type=float, default=15.0)
     ap.add_argument("--kcm", default="Bordalba2023", choices=["Bordalba2023", "Posa2016"])
@@ -729,8 +745,11 @@ def main() -> None:
         print(" | ".join([label.ljust(w0), *[v.ljust(w1[i]) for i, v in enumerate(vals)]]))
     sl, mc = results.get("StartLab", {}), results.get("Moco", {})
     if "objective" in sl and "objective" in mc:
-        ratio = mc["t_total"] / sl["t_total"]
-        print(f"time ratio Moco / StartLab (total wall): {ratio:.1f}")
+        ratio, cpu_ratio = mc["t_total"] / sl["t_total"], mc["cpu"] / sl["cpu"]
+        extra["time_ratio_wall"], extra["time_ratio_cpu"] = ratio, cpu_ratio
+        print(
+            f"time ratio Moco / StartLab: {ratio:.1f} (total wall), {cpu_ratio:.1f} (process CPU)"
+        )
         ts, tm = np.asarray(sl["t"]), np.asarray(mc["t"])
         if len(ts) == len(tm) and np.allclose(ts, tm):
             dq = np.abs(np.asarray(sl["q"]) - np.asarray(mc["q"]))
