@@ -59,7 +59,8 @@ def _device_prefix(filename: str) -> str:
 
 def default_plan(recs: dict[int, ParsedRecording], names: dict[int, str]) -> SyncPlan:
     """Reference = a crank accelerometer if any, else the first accelerometer; files sharing a
-    device prefix share a clock (owner: the member with an accelerometer)."""
+    device prefix share a clock (owner: the member with an accelerometer, else the member
+    with crank-angle events: "ergometer_torque.csv" is timed by "ergometer_angle.csv")."""
     with_acc = [k for k, r in recs.items() if accel_stream(r) is not None]
     if not with_acc:
         raise SyncError("no recording of this trial has an accelerometer to synchronise on")
@@ -70,7 +71,9 @@ def default_plan(recs: dict[int, ParsedRecording], names: dict[int, str]) -> Syn
         groups.setdefault(_device_prefix(names[k]), []).append(k)
     same: dict[int, int] = {}
     for members in groups.values():
-        owners = [k for k in members if k in with_acc]
+        owners = [k for k in members if k in with_acc] or [
+            k for k in members if "crank_events" in recs[k].streams
+        ]
         if owners and len(members) > 1:
             same.update({k: owners[0] for k in members if k != owners[0]})
     group_of_ref = groups[_device_prefix(names[reference])]
@@ -123,11 +126,19 @@ def synchronise_trial(
         clock = sync.clocks.get(key(rid))
         report["recordings"][rid] = _clock_json(clock)
         for s in by_rec[rid]:
-            if s.sync_override or clock is None:
+            if s.sync_override:
                 continue
-            _apply(s, clock, manual=False)
+            if clock is None:  # no stale automatic map from an earlier run stays behind
+                _clear(s, sync.unsynchronised.get(key(rid), "not synchronised"))
+            else:
+                _apply(s, clock, manual=False)
     unsynced = [names[r] for r in recs if key(r) not in sync.clocks]
     report["unsynchronised"] = unsynced
+    report["unsynchronised_reasons"] = {
+        names[r]: sync.unsynchronised.get(key(r), "not synchronised")
+        for r in recs
+        if key(r) not in sync.clocks
+    }
     return report
 
 
@@ -158,6 +169,13 @@ def _apply(s: Stream, clock: ClockMap, manual: bool, note: str = "") -> None:
     else:
         entry["automatic"] = None
     s.columns = {**s.columns, "sync": entry}
+
+
+def _clear(s: Stream, reason: str) -> None:
+    s.clock_offset_s = None
+    s.clock_drift = None
+    s.sync_quality = None
+    s.columns = {**s.columns, "sync": {"method": None, "unsynchronised": reason}}
 
 
 def override_stream(s: Stream, offset_s: float, drift: float, note: str) -> None:

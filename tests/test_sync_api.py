@@ -110,3 +110,53 @@ def test_file_header_facts_are_kept_with_the_recording(client, coach, synthetic)
         np.radians(truth["devices"]["crank_pm"]["reed_angle_deg"])
     )
     assert recs["goniometer.csv"]["validation"]["metadata"]["joint_map"]
+
+
+@pytest.fixture(scope="module")
+def ergometer(tmp_path_factory):  # noqa: ANN001, ANN201
+    out = tmp_path_factory.mktemp("ergometer")
+    truth = json.loads(
+        write_synthetic_trial(out, seed=7, scenario="ergometer", duration_s=8.0).read_text()
+    )
+    return out, truth
+
+
+def test_ergometer_trial_syncs_torque_and_mocap_and_refuses_the_stationary_frame(
+    client, coach, ergometer
+):
+    folder, truth = ergometer
+    trial_id = make_trial(client, coach, kind="ergometer_seated")
+    recs = {}
+    for path in sorted([*folder.glob("*.csv"), *folder.glob("*.trc")]):
+        r = upload(client, coach, trial_id, path.name, path.read_bytes())
+        assert r.status_code == 201, r.text
+        recs[path.name] = r.json()
+    r = client.post(f"/api/trials/{trial_id}/sync", headers=coach.headers)
+    assert r.status_code == 200, r.text
+    report = r.json()
+    streams = {s["recording_id"]: s for s in report["streams"]}
+    # the ergometer torque file (same device as the angle file) and the mocap are timed
+    for filename, device in (
+        ("ergometer_torque.csv", "ergometer"),
+        ("ergometer_angle.csv", "ergometer"),
+        ("mocap.trc", "mocap"),
+        ("crank_pm_torque.csv", "crank_pm"),
+        ("goniometer.csv", "goniometer"),
+    ):
+        s = streams[recs[filename]["id"]]
+        dev = truth["devices"][device]
+        assert abs(s["clock_offset_s"] - dev["offset_s"]) < 1.0 / dev["rate_hz"], filename
+    # the frame of an ergometer does not move: refused with the reason, no offset
+    assert report["unsynchronised"] == ["frame_imu_Accelerometer.csv"]
+    reason = report["unsynchronised_reasons"]["frame_imu_Accelerometer.csv"]
+    assert "cannot synchronise" in reason and "stationary" in reason
+    frame = streams[recs["frame_imu_Accelerometer.csv"]["id"]]
+    assert frame["clock_offset_s"] is None and frame["sync_quality"] is None
+    assert frame["columns"]["sync"]["unsynchronised"] == reason
+
+    # a manual offset that is cleared again does not survive as a silent automatic one
+    client.put(f"/api/streams/{frame['id']}/sync", headers=coach.headers, json={"offset_s": 0.5})
+    client.delete(f"/api/streams/{frame['id']}/sync", headers=coach.headers)
+    client.post(f"/api/trials/{trial_id}/sync", headers=coach.headers)
+    again = client.get(f"/api/streams/{frame['id']}", headers=coach.headers).json()
+    assert again["clock_offset_s"] is None and again["sync_override"] is False

@@ -5,19 +5,26 @@
 * files recorded by the same device (MetaWear gyro + accel, reed + crank torque) share a
   clock: ``same_clock={"crank_imu_gyro": "crank_imu_acc", "crank_reed": "crank_pm"}``;
 * ergometer crank-angle events -> cadence cross-correlation with the crank gyro;
-* mocap -> the ergometer crank angle vs the foot marker (Sec. 4.1);
+* mocap -> the ergometer crank angle vs the foot (pedal) marker (Sec. 4.1), found by its
+  crank-sized circle unless named;
 * timing gates -> gate release at crank-motion onset (Sec. 5.1.1).
-The result is a SessionSync: offsets per recording, never modified raw data.
+The result is a SessionSync: offsets per recording, never modified raw data; a recording
+whose data cannot time it reliably is left without a clock map, with the reason.
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
+
+import numpy as np
 import pandas as pd
 
 from backend.ingest.recording import ParsedRecording, Stream
 from backend.ingest.sync import (
+    NotSynchronisable,
     SessionSync,
     cadence_from_events,
+    pedal_marker,
     sync_by_accel,
     sync_by_signal,
     sync_gates_to_onset,
@@ -43,7 +50,13 @@ def synchronise_session(
     foot_marker: str | None = None,
     max_lag_s: float = 30.0,
 ) -> SessionSync:
-    """Clock maps for every recording in ``recs`` onto ``reference``'s clock."""
+    """Clock maps for every recording in ``recs`` onto ``reference``'s clock.
+
+    A recording that cannot be synchronised gets no clock map but a reason in
+    ``SessionSync.unsynchronised`` (a method refusing its data, e.g. a stationary frame IMU,
+    or no method for it): never a guessed offset. ``foot_marker`` None: the mocap marker
+    that circles the bottom bracket is found (``pedal_marker``).
+    """
     same_clock = dict(same_clock or {})
     sync = SessionSync(reference)
     ref_acc = accel_stream(recs[reference])
@@ -53,52 +66,120 @@ def synchronise_session(
     for key in pending:
         acc = accel_stream(recs[key])
         if acc is not None:
-            sync.clocks[key] = sync_by_accel(ref_acc, acc, max_lag_s=max_lag_s)
-    for key, owner in same_clock.items():
-        if owner in sync.clocks:
-            sync.clocks[key] = sync.clocks[owner]
+            try:
+                sync.clocks[key] = sync_by_accel(ref_acc, acc, max_lag_s=max_lag_s)
+            except NotSynchronisable as exc:
+                sync.unsynchronised[key] = f"cannot synchronise on the accelerometer: {exc}"
+    _share_clocks(sync, same_clock)
     gyro = None
     if crank_gyro is not None and crank_gyro in sync.clocks:
         st = recs[crank_gyro].stream("gyroscope")
         gyro = (sync.to_trial(crank_gyro, st.time), st.data[f"gyro_{gyro_axis}_rad_s"].to_numpy())
     for key, rec in recs.items():
-        if key in sync.clocks:
+        if key in sync.clocks or key in sync.unsynchronised:
             continue
         if rec.device_kind == "ergometer" and "crank_events" in rec.streams and gyro is not None:
             ev = rec.stream("crank_events")
             tc, wc = cadence_from_events(ev.time, ev.data["crank_angle_rad"].to_numpy())
-            sync.clocks[key] = sync_by_signal(
-                gyro[0],
-                gyro[1],
-                tc,
-                wc,
-                highpass_hz=1.0,
-                max_lag_s=max_lag_s,
-                method="cadence_xcorr",
-            )
+            try:
+                sync.clocks[key] = sync_by_signal(
+                    gyro[0],
+                    gyro[1],
+                    tc,
+                    wc,
+                    highpass_hz=1.0,
+                    max_lag_s=max_lag_s,
+                    method="cadence_xcorr",
+                )
+            except NotSynchronisable as exc:
+                sync.unsynchronised[key] = (
+                    f"cannot synchronise the crank angle on the crank gyro's cadence: {exc}"
+                )
         elif rec.device_kind == "timing" and gyro is not None:
             g = rec.stream("gates").data
             sync.clocks[key] = sync_gates_to_onset(float(g["time_s"].iloc[0]), *gyro)
-    for key, owner in same_clock.items():  # second pass: owners synced above
-        if key not in sync.clocks and owner in sync.clocks:
-            sync.clocks[key] = sync.clocks[owner]
-    if foot_marker is not None:
-        erg = next(
-            (k for k, r in recs.items() if "crank_events" in r.streams and k in sync.clocks), None
-        )
-        for key, rec in recs.items():
-            if rec.device_kind == "mocap" and key not in sync.clocks and erg is not None:
-                mk = rec.stream("markers")
-                ev = recs[erg].stream("crank_events")
-                m = sync_mocap_to_crank(
-                    mk.time,
-                    mk.data[[f"{foot_marker}_x_m", f"{foot_marker}_y_m"]].to_numpy(),
-                    ev.time,
-                    ev.data["crank_angle_rad"].to_numpy(),
-                    max_lag_s=max_lag_s,
+    _share_clocks(sync, same_clock)  # second pass: owners synced above
+    erg = next(
+        (k for k, r in recs.items() if "crank_events" in r.streams and k in sync.clocks), None
+    )
+    for key, rec in recs.items():
+        if rec.device_kind != "mocap" or key in sync.clocks or key in sync.unsynchronised:
+            continue
+        if erg is None:
+            sync.unsynchronised[key] = (
+                "cannot synchronise mocap: it is timed on an ergometer crank angle, and no "
+                "synchronised ergometer crank-angle recording is in the trial"
+            )
+            continue
+        mk = rec.stream("markers")
+        if foot_marker is None:
+            marker = pedal_marker(_markers(mk))
+            if marker is None:
+                sync.unsynchronised[key] = (
+                    "cannot synchronise mocap: no marker circles the bottom bracket at a "
+                    "crank's radius (name the pedal/toe marker as foot_marker)"
                 )
-                sync.clocks[key] = with_reference_clock(m, sync.clocks[erg])
+                continue
+            foot = mk.data[[f"{marker}_{a}_m" for a in "xyz"]].to_numpy()  # lab axes unknown
+        else:
+            marker = foot_marker
+            foot = mk.data[[f"{marker}_x_m", f"{marker}_y_m"]].to_numpy()
+        ev = recs[erg].stream("crank_events")
+        try:
+            m = sync_mocap_to_crank(
+                mk.time, foot, ev.time, ev.data["crank_angle_rad"].to_numpy(), max_lag_s=max_lag_s
+            )
+        except NotSynchronisable as exc:
+            sync.unsynchronised[key] = f"cannot synchronise mocap on marker {marker}: {exc}"
+            continue
+        m = replace(m, details={**m.details, "foot_marker": marker})
+        sync.clocks[key] = with_reference_clock(m, sync.clocks[erg])
+    for key, rec in recs.items():
+        if key not in sync.clocks and key not in sync.unsynchronised:
+            sync.unsynchronised[key] = _no_method(key, rec, same_clock, crank_gyro, gyro)
     return sync
+
+
+def _markers(stream: Stream) -> dict[str, np.ndarray]:
+    """name -> (n, 3) positions of a mocap stream's ``<name>_x/y/z_m`` columns."""
+    cols = set(stream.data.columns)
+    names = sorted(c[:-4] for c in cols if c.endswith("_x_m"))
+    return {
+        m: stream.data[[f"{m}_{a}_m" for a in "xyz"]].to_numpy()
+        for m in names
+        if {f"{m}_y_m", f"{m}_z_m"} <= cols
+    }
+
+
+def _share_clocks(sync: SessionSync, same_clock: dict[str, str]) -> None:
+    """Files of one device get its clock map, or its reason for having none."""
+    for key, owner in same_clock.items():
+        if key in sync.clocks or key in sync.unsynchronised:
+            continue
+        if owner in sync.clocks:
+            sync.clocks[key] = sync.clocks[owner]
+        elif owner in sync.unsynchronised:
+            reason = sync.unsynchronised[owner]
+            sync.unsynchronised[key] = f"same device clock as '{owner}': {reason}"
+
+
+def _no_method(
+    key: str,
+    rec: ParsedRecording,
+    same_clock: dict[str, str],
+    crank_gyro: str | None,
+    gyro: tuple | None,
+) -> str:
+    if key in same_clock:
+        return f"cannot synchronise: it shares the clock of '{same_clock[key]}', which has none"
+    if rec.device_kind in ("ergometer", "timing") and gyro is None:
+        why = "no crank gyroscope given" if crank_gyro is None else "the crank gyro has no clock"
+        return f"cannot synchronise a {rec.device_kind} recording: {why}"
+    return (
+        f"cannot synchronise: no method for this {rec.device_kind or 'unknown'} recording "
+        "(no accelerometer, no crank angle); name the recording it shares a clock with "
+        "(same_clock)"
+    )
 
 
 def on_trial_clock(stream: Stream, sync: SessionSync, key: str) -> pd.DataFrame:

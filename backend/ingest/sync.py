@@ -5,7 +5,9 @@ A ``ClockMap`` maps a stream's device time onto the trial (reference) clock,
 Methods: accelerometer-magnitude cross-correlation (the thesis put an accelerometer on
 the crank for this), any-signal cross-correlation (e.g. cadence), mocap foot marker vs
 ergometer crank angle, timing-gate release vs crank-motion onset. Every map carries a
-quality figure; ``SessionSync.override`` records a manual correction.
+quality figure; ``SessionSync.override`` records a manual correction. A method whose data
+cannot time a stream reliably raises ``NotSynchronisable`` (with the reason) instead of
+returning an offset: no correlation above chance, a stationary accelerometer.
 """
 
 from __future__ import annotations
@@ -52,10 +54,14 @@ IDENTITY = ClockMap(0.0, 0.0, 1.0, "reference")
 
 @dataclass
 class SessionSync:
-    """Clock maps of all streams of a trial onto the reference stream's clock."""
+    """Clock maps of all streams of a trial onto the reference stream's clock.
+
+    ``unsynchronised``: recording -> why it has no clock map ("cannot synchronise: ...").
+    """
 
     reference: str
     clocks: dict[str, ClockMap] = field(default_factory=dict)
+    unsynchronised: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self.clocks.setdefault(self.reference, IDENTITY)
@@ -70,26 +76,68 @@ class SessionSync:
         self.clocks[key] = ClockMap(
             offset_s, drift, None, "manual", True, {"automatic": auto, "note": note}
         )
+        self.unsynchronised.pop(key, None)
 
     def to_dict(self) -> dict:
         return {
             "reference": self.reference,
             "clocks": {k: asdict(v) for k, v in self.clocks.items()},
+            "unsynchronised": dict(self.unsynchronised),
         }
 
     @classmethod
     def from_dict(cls, d: dict) -> SessionSync:
-        return cls(d["reference"], {k: ClockMap(**v) for k, v in d["clocks"].items()})
+        return cls(
+            d["reference"],
+            {k: ClockMap(**v) for k, v in d["clocks"].items()},
+            dict(d.get("unsynchronised", {})),
+        )
 
 
-def accel_magnitude(stream: Stream) -> tuple[np.ndarray, np.ndarray]:
-    """|a| of a stream with accel_x/y/z_m_s2 columns (specific force, m/s^2)."""
+def accel_magnitude(stream: Stream, drop_saturated: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """|a| of a stream with accel_x/y/z_m_s2 columns (specific force, m/s^2).
+
+    ``drop_saturated``: leave out samples with an axis pinned at a standard full-scale
+    range (``readers.imu.axis_quality``): a clipped sample is not a measurement of |a|."""
     cols = [f"accel_{a}_m_s2" for a in "xyz"]
     missing = [c for c in cols if c not in stream.data.columns]
     if missing:
         raise ValueError(f"stream '{stream.name}' has no accelerometer columns {missing}")
     a = stream.data[cols].to_numpy()
-    return stream.time, np.sqrt((a * a).sum(axis=1))
+    t, mag = stream.time, np.sqrt((a * a).sum(axis=1))
+    if drop_saturated:
+        from backend.ingest.readers.imu import axis_quality
+
+        bad = np.zeros(len(t), dtype=bool)
+        for j in range(3):
+            fs = axis_quality(a[:, j], "accel")["full_scale"]
+            if fs is not None:
+                bad |= np.abs(a[:, j]) >= fs * (1 - 1e-3)
+        if bad.any() and (~bad).sum() >= 2:
+            t, mag = t[~bad], mag[~bad]
+    return t, mag
+
+
+# sync_by_signal refuses a peak correlation below MIN_QUALITY, or one whose Fisher z x
+# sqrt(effective samples - 3) is below MIN_SIGNIFICANCE (3 standard deviations of a chance
+# correlation at one lag; no correction for the number of lags searched). Measured on
+# synthetic sweeps (10 seeds x 5-30 s per scenario): pairs that share motion peak at
+# r >= 0.31 (the track frame IMU, the weakest; crank sensors and cadence >= 0.95) and
+# z >= 3.6; a stationary ergometer frame IMU, which shares none, peaks at r <= 0.22 (but
+# z up to 3.7): the quality floor is what refuses it, the significance floor guards
+# short records and records that share only a rhythm. The real rock-no-rock sprint
+# (crank vs frame IMU) peaks at r = 0.50, z = 40; its static capture at r = 0.06.
+MIN_QUALITY = 0.3
+MIN_SIGNIFICANCE = 3.0
+MIN_MOCAP_QUALITY = 0.9  # mean resultant length of marker angle - crank angle
+CRANK_RADIUS_RANGE_M = (0.12, 0.22)  # pedal marker path radius accepted by pedal_marker
+STATIONARY_RMS_M_S2 = 0.1  # |a| varying less than this (above the high-pass): no motion
+
+
+class NotSynchronisable(ValueError):
+    """The records hold no reliable common timing: refused rather than a wrong offset.
+
+    The message says why ("the best correlation is only r = 0.12 ...")."""
 
 
 def _nfft(n: int) -> int:
@@ -111,13 +159,23 @@ def correlate_full(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def highpass(x: np.ndarray, fs: float, cutoff_hz: float, order: int = 2) -> np.ndarray:
     """Zero-phase high-pass with the magnitude response of a forward-backward Butterworth
-    filter, applied in the frequency domain (zero-padded against wrap-around)."""
+    filter, applied in the frequency domain.
+
+    The record is extended at both ends by its edge level (mean of the first / last
+    ~0.1 filter time constant) before filtering, so the filter sees no step at the edges:
+    zero padding after removing the mean would put a step of (edge value - mean) at each
+    end, and its filtered transient is an artefact at the record's start and end times
+    that cross-correlates with the other record's edge artefact (an ergometer cadence
+    that starts mid-ramp at the first crank event has a step of about the mean cadence).
+    """
     pad = int(8 * fs / cutoff_hz)  # several time constants against wrap-around
-    n = _nfft(len(x) + pad)
+    k = max(1, min(len(x), int(0.1 * fs / cutoff_hz)))
+    xp = np.concatenate([np.full(pad, x[:k].mean()), x, np.full(pad, x[-k:].mean())])
+    n = _nfft(len(xp))
     f = np.fft.rfftfreq(n, 1 / fs)
     h = 1.0 / (1.0 + (cutoff_hz / np.maximum(f, 1e-12)) ** (2 * order))
-    xm = x - x.mean()
-    return np.fft.irfft(np.fft.rfft(xm, n) * h, n)[: len(x)]
+    y = np.fft.irfft(np.fft.rfft(xp - xp.mean(), n) * h, n)
+    return y[pad : pad + len(x)]
 
 
 def _grid(
@@ -143,7 +201,13 @@ def _peak(c: np.ndarray, i: int) -> float:
 
 
 def _xcorr(ref: np.ndarray, oth: np.ndarray, fs: float, lag0: float, max_lag: float):
-    """Best lag L (s) with ref(t) ~ oth(t - L) searched in lag0 +/- max_lag; (L, peak r)."""
+    """Best lag L (s) with ref(t) ~ oth(t - L) searched in lag0 +/- max_lag; (L, peak r,
+    overlap in samples).
+
+    The peak is the lag with the most significant correlation, Fisher z = atanh(r) x
+    sqrt(overlap), not the largest r: chance correlations grow as the overlap shrinks
+    (std ~ 1/sqrt(overlap)), so the largest r of two unrelated records sits at one of the
+    smallest overlaps allowed."""
     full = correlate_full(ref, oth)
     lags = np.arange(-(len(oth) - 1), len(ref))
     # normalise by overlap energy so the peak is a correlation coefficient
@@ -161,10 +225,25 @@ def _xcorr(ref: np.ndarray, oth: np.ndarray, fs: float, lag0: float, max_lag: fl
     ok = (ov >= min_overlap) & (np.abs(lags / fs - lag0) <= max_lag) & np.isfinite(r)
     if not ok.any():
         raise ValueError("signals do not overlap enough for cross-correlation")
-    rr = np.where(ok, r, -np.inf)
-    i = int(np.argmax(rr))
-    sub = _peak(np.where(np.isfinite(rr), rr, rr[i] - 1), i)
-    return (lags[0] + sub) / fs, float(r[i])
+    z = np.where(ok, np.arctanh(np.clip(r, -0.999999, 0.999999)) * np.sqrt(ov), -np.inf)
+    i = int(np.argmax(z))
+    sub = _peak(np.where(np.isfinite(z), z, z[i] - 1), i)
+    return (lags[0] + sub) / fs, float(r[i]), int(ov[i])
+
+
+def effective_samples(a: np.ndarray, b: np.ndarray) -> float:
+    """Number of independent sample pairs in the correlation of two aligned records
+    (Bartlett): n / sum_k rho_a(k) rho_b(k). Chance correlations of independent records
+    have a standard deviation of about 1/sqrt(this); records that share a rhythm (two
+    signals of the same cadence) have few independent samples however long they are."""
+    n = min(len(a), len(b))
+    a, b = a[:n] - a[:n].mean(), b[:n] - b[:n].mean()
+    m = _nfft(2 * n)  # zero-padded: linear (not circular) autocorrelations
+    pp = (np.abs(np.fft.rfft(a, m)) * np.abs(np.fft.rfft(b, m))) ** 2
+    # sum_k R_a(k) R_b(k) over all lags = (1/m) sum over the full spectrum of Pa Pb (Parseval)
+    num = (2 * pp.sum() - pp[0] - pp[-1]) / m
+    den = float(a @ a) * float(b @ b)  # R_a(0) R_b(0)
+    return n * den / num if num > 0 else float(n)
 
 
 def _local_lag(
@@ -201,6 +280,8 @@ def sync_by_signal(
     fit_drift: bool = True,
     window_s: float = 20.0,
     method: str = "xcorr",
+    min_quality: float = MIN_QUALITY,
+    min_significance: float = MIN_SIGNIFICANCE,
 ) -> ClockMap:
     """Cross-correlate two signals of the same physical quantity on different clocks.
 
@@ -209,6 +290,12 @@ def sync_by_signal(
     sub-sample peak). Drift: the lag is re-estimated in windows and regressed on device
     time; it is kept when the drift over the recording exceeds half a sample of the
     slower stream and > 3 standard errors.
+
+    Raises ``NotSynchronisable`` rather than return an offset the records cannot support:
+    when the peak correlation is below ``min_quality``, or when it is not significant,
+    i.e. its Fisher z times sqrt(effective samples - 3) (``effective_samples``: Bartlett's
+    count for records with their own autocorrelation) is below ``min_significance``.
+    Both figures are in ``details`` of the returned map.
     """
     rate = lambda tt: 1 / np.median(np.diff(tt))  # noqa: E731
     r_ref, r_oth = rate(ref_t), rate(t)
@@ -218,11 +305,27 @@ def sync_by_signal(
     # ref(g0_ref + n/fs) ~ oth(g0_oth + (n - k)/fs): offset = g0_ref - g0_oth + k/fs
     base = g0_ref - g0_oth
     dec = max(1, int(fs // min(200.0, 2 * min(r_ref, r_oth))))
-    lag_c, _ = _xcorr(g_ref[::dec], g_oth[::dec], fs / dec, -base, max_lag_s)
+    a, b = g_ref[::dec], g_oth[::dec]
+    lag_c, _, _ = _xcorr(a, b, fs / dec, -base, max_lag_s)
     k_fine, q = _local_lag(g_ref, g_oth, int(round(lag_c * fs)), 2 * dec + 2)
     # _local_lag correlates ref[n + k] with oth[n]: oth sample n at ref sample n + k
     offset = base + k_fine / fs
-    details: dict = {"grid_hz": fs}
+    k_c = int(round(lag_c * fs / dec))  # overlap of the two records at this lag (coarse grid)
+    lo, hi = max(0, k_c), min(len(a), len(b) + k_c)
+    n_eff = effective_samples(a[lo:hi], b[lo - k_c : hi - k_c])
+    z = math.atanh(min(max(q, -0.999999), 0.999999)) * math.sqrt(max(n_eff - 3.0, 1.0))
+    details: dict = {"grid_hz": fs, "effective_samples": n_eff, "significance": z}
+    if q < min_quality:
+        raise NotSynchronisable(
+            f"the best correlation is only r = {q:.2f} (at least {min_quality:g} needed): "
+            "the two records share too little common signal to time one on the other"
+        )
+    if z < min_significance:
+        raise NotSynchronisable(
+            f"the correlation peak (r = {q:.2f}) is not significant: z = {z:.1f} < "
+            f"{min_significance:g} with {n_eff:.0f} independent samples (the records are "
+            "too short, or share only a rhythm that repeats every crank revolution)"
+        )
     drift = 0.0
     dur = t[-1] - t[0]
     if fit_drift and dur >= 3 * window_s:
@@ -263,10 +366,35 @@ def sync_by_signal(
 
 
 def sync_by_accel(ref: Stream, other: Stream, **kw) -> ClockMap:
-    """Offset (and drift) of ``other`` onto ``ref`` from accelerometer magnitudes."""
-    rt, ra = accel_magnitude(ref)
-    ot, oa = accel_magnitude(other)
-    return sync_by_signal(rt, ra, ot, oa, method="accel_xcorr", **kw)
+    """Offset (and drift) of ``other`` onto ``ref`` from accelerometer magnitudes.
+
+    ``NotSynchronisable`` when the magnitudes do not correlate reliably; its message says
+    when ``other`` is stationary (a frame IMU on an ergometer: |a| is gravity + noise,
+    nothing to time it by)."""
+    rt, ra = accel_magnitude(ref, drop_saturated=True)
+    ot, oa = accel_magnitude(other, drop_saturated=True)
+    try:
+        return sync_by_signal(rt, ra, ot, oa, method="accel_xcorr", **kw)
+    except NotSynchronisable as exc:
+        hp = kw.get("highpass_hz", 3.0)
+        for which, t, a in (("this", ot, oa), ("the reference", rt, ra)):
+            rms = _motion_rms(t, a, hp)
+            if rms < STATIONARY_RMS_M_S2:
+                raise NotSynchronisable(
+                    f"{exc}; {which} accelerometer is stationary (|a| varies by only "
+                    f"{rms:.3f} m/s^2 "
+                    f"RMS{f' above {hp:g} Hz' if hp else ''}): an accelerometer that does not "
+                    "move (a frame IMU on an ergometer) has no motion to time it by"
+                ) from None
+        raise
+
+
+def _motion_rms(t: np.ndarray, x: np.ndarray, highpass_hz: float | None) -> float:
+    fs = float(1 / np.median(np.diff(t)))
+    g = np.interp(t[0] + np.arange(int((t[-1] - t[0]) * fs) + 1) / fs, t, x)
+    if highpass_hz and highpass_hz < fs / 2:
+        g = highpass(g, fs, highpass_hz)
+    return float(np.std(g))
 
 
 def cadence_from_events(t: np.ndarray, angle: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -344,6 +472,32 @@ def sagittal_projection(xyz: np.ndarray) -> np.ndarray:
     return c @ vt[:2].T
 
 
+def pedal_marker(
+    markers: dict[str, np.ndarray], radius_m: tuple[float, float] = CRANK_RADIUS_RANGE_M
+) -> str | None:
+    """The marker that circles the bottom bracket on the pedal (toe marker on the spindle):
+    of the markers whose path, projected on its plane of motion, fits a circle of a crank's
+    radius, the one that fits best (RMS residual below 5 % of the radius). ``markers``:
+    name -> (n, 3) lab positions, m. None when no marker moves on a crank circle."""
+    best, best_fit = None, 0.05
+    for name, xyz in markers.items():
+        p = xyz[np.isfinite(xyz).all(axis=1)]
+        if len(p) < 10:
+            continue
+        xy = sagittal_projection(p)
+        centre, radius = fit_circle(xy)
+        if not radius_m[0] <= radius <= radius_m[1]:
+            continue
+        fit = float(np.sqrt(np.mean((np.linalg.norm(xy - centre, axis=1) - radius) ** 2)))
+        # a short arc also fits a circle: ask for at least one revolution about the centre
+        ang = np.unwrap(np.arctan2(xy[:, 1] - centre[1], xy[:, 0] - centre[0]))
+        if abs(ang[-1] - ang[0]) < 2 * math.pi:
+            continue
+        if fit / radius < best_fit:
+            best, best_fit = name, fit / radius
+    return best
+
+
 def sync_mocap_to_crank(
     marker_t: np.ndarray,
     foot_xy: np.ndarray,
@@ -354,6 +508,7 @@ def sync_mocap_to_crank(
     step_s: float | None = None,
     window_s: float = 20.0,
     angle_offset_rad: float | None = None,
+    min_quality: float = MIN_MOCAP_QUALITY,
 ) -> ClockMap:
     """Mocap clock onto the ergometer clock by matching the foot (pedal) marker's angle
     about the bottom bracket with the ergometer crank angle (Sec. 4.1).
@@ -366,6 +521,7 @@ def sync_mocap_to_crank(
     residual (1 = perfect). At a steady cadence a free marker-crank angle trades off against
     the time offset (only cadence changes pin it down); pass ``angle_offset_rad`` (marker
     angle minus crank angle) when the marker placement is known, or include the start.
+    ``NotSynchronisable`` when the best quality is below ``min_quality``.
     """
     ok = np.isfinite(foot_xy).all(axis=1)
     mt, xy = marker_t[ok], foot_xy[ok]
@@ -388,6 +544,12 @@ def sync_mocap_to_crank(
         mirrored = _mocap_lag(mt, -phi, crank_t, th_crank, **kw)
         if (mirrored.quality or 0) > (best.quality or 0):
             best = mirrored
+    if (best.quality or 0) < min_quality:
+        raise NotSynchronisable(
+            f"the foot marker's angle follows the crank angle only loosely (mean resultant "
+            f"length {best.quality:.2f} < {min_quality:g}): not a pedal marker, or the "
+            "records do not overlap"
+        )
     return best
 
 

@@ -4,7 +4,9 @@ One crank/bike kinematic truth on a trial clock drives every device view:
 
 * crank: standing start from rest at gate release, omega(t) rising to a top cadence
   with a twice-per-revolution stroke modulation; 50:14 gear, 2.1 m wheel -> bike speed
-  and position (Sec. 5.1.1 track setup); the ergometer scenario uses the same crank.
+  and position (Sec. 5.1.1 track setup); the ergometer scenario uses the same crank on a
+  fixed bike (no rolling vibration, gate-clamp jolt or seam impacts: its frame IMU only
+  sees gravity, the frame's rocking and sensor noise).
 * legs: pedal on a crank circle, foot orientation prescribed, two-link hip-knee-ankle
   inverse kinematics -> joint angles with the thesis definitions (Sec. 4.1, Table 3.2).
 * devices write the CSV schemas of docs/csv-schemas.md (and MetaWear CSV / TRC), each on
@@ -145,7 +147,11 @@ def make_truth(
     rng: np.random.Generator,
     release_s: float = 2.0,
     top_cadence_rpm: float = 130.0,
+    on_track: bool = True,
 ) -> Truth:
+    """Kinematic truth of one standing start. ``on_track=False`` (ergometer): the bike is
+    fixed, so there is no rolling vibration and no gate-clamp jolt (``vib`` is zero; the
+    random draws are made all the same so the other noise of a seed does not change)."""
     n = int(round(duration_s * TRUTH_RATE_HZ)) + 1
     t = np.arange(n) / TRUTH_RATE_HZ
     tau = 1.6
@@ -193,6 +199,8 @@ def make_truth(
     )
     jolt = np.exp(-(((t - release_s) / 0.03) ** 2)) * 6.0  # gate clamp releasing
     vib[:, 1] += jolt
+    if not on_track:
+        vib[:] = 0.0
     return Truth(t, theta, omega, x, v, a, joints, mr, left_torque, right_torque, release_s, vib)
 
 
@@ -264,8 +272,8 @@ def write_synthetic_trial(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     devices = devices or SCENARIOS[scenario]
-    tr = make_truth(duration_s, rng)
     on_track = scenario == "track"
+    tr = make_truth(duration_s, rng, on_track=on_track)
     t_end = float(tr.t[-1])
     truth: dict = {
         "seed": seed,
@@ -322,9 +330,12 @@ def write_synthetic_trial(
         ay = 0.4 * np.sin(tr.at("theta", tt)) + 0.3 * rng.standard_normal(len(tt))  # rocking
         bias = np.array([0.06, -0.04, 0.09])
         acc = np.column_stack([ax * 1.005, ay, az]) + bias + rng.normal(0, 0.05, (len(tt), 3))
-        # track-seam impacts on the vertical axis saturate the +/-16 g range
+        # track-seam impacts on the vertical axis saturate the +/-16 g range (none on an
+        # ergometer: the draws are still made so that the seed's other noise is unchanged)
         hits = rng.choice(len(tt), size=max(2, len(tt) // 2000), replace=False)
-        acc[hits, 2] += rng.choice([-1, 1], len(hits)) * rng.uniform(160, 220, len(hits))
+        kick = rng.choice([-1, 1], len(hits)) * rng.uniform(160, 220, len(hits))
+        if on_track:
+            acc[hits, 2] += kick
         fs_g = 16 * G
         clipped = int((np.abs(acc) >= fs_g).sum())
         acc = np.clip(acc, -fs_g, fs_g)
