@@ -89,6 +89,7 @@ def child(folder: Path, trace: bool) -> None:
         "rows": sum(r.n_samples for r in recs.values()),
         "values": sum(s.data.size for r in recs.values() for s in r.streams.values()),
         "clocks": {k: (c.offset_s, c.drift, c.quality, c.method) for k, c in sync.clocks.items()},
+        "unsynchronised": dict(sync.unsynchronised),
     }
     if trace:
         out["tracemalloc_peak_MB"] = tracemalloc.get_traced_memory()[1] / 1e6
@@ -149,6 +150,9 @@ def main() -> None:
             "mocap": "mocap",
         }
         for key, dev in ref.items():
+            if key not in plain["clocks"]:  # refused with a reason (e.g. a stationary IMU)
+                print(f"  {key:16s} refused: {plain['unsynchronised'].get(key, 'no clock')}")
+                continue
             off, drift, q, method = plain["clocks"][key]
             d = truth["devices"][dev]
             err_ms = (off - d["offset_s"]) * 1e3
