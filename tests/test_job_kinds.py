@@ -104,3 +104,21 @@ def test_athlete_id_fills_the_problem_athlete(client, coach):
     athlete = job.json()["settings"]["athlete"]
     assert athlete["height_m"] == 1.83 and athlete["strength_left"] == {"knee": 0.93}
     assert job.json()["settings"]["duration"] == 2.0
+
+
+def test_openapi_job_examples_are_valid_submissions():
+    """The examples a scientist copies from /docs must pass the same validation as a real
+    submission (kind known, settings accepted by the kind's schema)."""
+    from backend.api.schemas import JobIn
+    from backend.jobs.kinds import clean_settings
+    from backend.jobs.sweep import SweepSettings
+
+    examples = JobIn.model_json_schema()["examples"]
+    assert {e["kind"] for e in examples} >= {"ergometer-predictive", "ergometer-tracking", "sweep"}
+    for ex in examples:
+        job = JobIn.model_validate(ex)
+        if job.kind == "sweep":
+            sweep = SweepSettings.model_validate(job.settings)
+            clean_settings(sweep.kind, sweep.base)
+        else:
+            clean_settings(job.kind, job.settings)

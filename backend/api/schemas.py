@@ -130,9 +130,43 @@ class AthleteOut(AthleteIn):
 
 
 class JobIn(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-    kind: str = Field(examples=["nlp-demo"])
-    settings: dict[str, Any] = Field(default_factory=dict, examples=[{"max_iter": 100}])
+    model_config = ConfigDict(
+        extra="forbid",
+        json_schema_extra={
+            "examples": [
+                {
+                    "kind": "ergometer-predictive",
+                    "athlete_id": 1,
+                    "settings": {"duration": 5.5, "solver": {"mesh": 100, "max_meshes": 3}},
+                },
+                {
+                    "kind": "ergometer-tracking",
+                    "athlete_id": 1,
+                    "trial_id": 2,
+                    "settings": {"duration": 2.0, "solver": {"mesh": 40}},
+                    "idempotency_key": "trial-2-fit-1",
+                },
+                {
+                    "kind": "sweep",
+                    "athlete_id": 1,
+                    "settings": {
+                        "kind": "standing-start",
+                        "base": {"solver": {"mesh": 100}},
+                        "grid": {"bicycle.crank_length": [0.165, 0.17, 0.175]},
+                    },
+                },
+            ]
+        },
+    )
+    kind: str = Field(
+        description="ergometer-predictive | ergometer-tracking | standing-start | sweep | nlp-demo",
+        examples=["ergometer-predictive"],
+    )
+    settings: dict[str, Any] = Field(
+        default_factory=dict,
+        description="any field of the kind's settings object (unknown names: 422)",
+        examples=[{"duration": 5.5, "solver": {"mesh": 100}}],
+    )
     athlete_id: int | None = None
     trial_id: int | None = None
     idempotency_key: str | None = Field(
