@@ -122,3 +122,17 @@ def test_openapi_job_examples_are_valid_submissions():
             clean_settings(sweep.kind, sweep.base)
         else:
             clean_settings(job.kind, job.settings)
+
+
+def test_closed_value_sets_are_refused_at_submission():
+    """A torque model the worker does not know is a 422 before any job exists."""
+    from pydantic import ValidationError
+
+    from backend.jobs.kinds import clean_settings
+    from worker.problems.phase import TORQUE_MODELS
+
+    for kind in PROBLEM_FIELDS:
+        for tm in TORQUE_MODELS:
+            assert clean_settings(kind, {"torque_model": tm})["torque_model"] == tm
+        with pytest.raises(ValidationError, match="torque_model"):
+            clean_settings(kind, {"torque_model": "bogus"})

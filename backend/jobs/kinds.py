@@ -8,7 +8,7 @@ and a test keeps the lists equal to the worker's dataclasses. The worker validat
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, create_model
 
@@ -108,8 +108,15 @@ PROBLEM_FIELDS: dict[str, tuple[str, ...]] = {
 }
 
 
+# Fields whose value set is closed are typed here, so a bad value is a 422 at submission
+# instead of a failed job (the worker's own check stays the authority).
+TYPED_FIELDS: dict[str, Any] = {"torque_model": Literal["capacity", "prescaled"] | None}
+
+
 def _problem_schema(kind: str) -> type[BaseModel]:
-    fields: dict[str, Any] = {name: (Any, None) for name in PROBLEM_FIELDS[kind]}
+    fields: dict[str, Any] = {
+        name: (TYPED_FIELDS.get(name, Any), None) for name in PROBLEM_FIELDS[kind]
+    }
     fields["solver"] = (SolverSettingsIn | None, None)
     name = "".join(p.capitalize() for p in kind.split("-")) + "Settings"
     model = create_model(name, __config__=ConfigDict(extra="forbid"), **fields)
