@@ -2,7 +2,7 @@
 iterations, objective, mesh, peak RSS, loop error, energy-audit gap and the thesis figures.
 
     OMP_NUM_THREADS=1 .venv/bin/python bench/bench_problems.py [--problem NAME|all]
-        [--mesh N] [--max-meshes K] [--jit] [--out DIR] [--starts N]
+        [--mesh N] [--max-meshes K] [--jit] [--out DIR] [--starts N] [--model NAME]
 
 Problems: ergometer-predictive (5.5 s, Sec. 4.3), standing-start (1 s + 4 s, Sec. 5.2),
 tracking-synthetic (predictive solve at 33.5 kg m² -> noisy synthetic trial -> tracking fit),
@@ -74,7 +74,8 @@ def report(label: str, pr, wall: float) -> None:
             f"    mesh {m['mesh_index']}: {m['n_intervals']} loop band {m['loop_tol']:.0e} m, "
             f"obj {m['objective']:.6g}, {m['iterations']} it, {m['status']}, "
             f"loop err {m['max_loop_error']:.2e} m, build {m['t_build']:.1f} s, "
-            f"solve {m['t_solve']:.1f} s"
+            f"solve {m['t_solve']:.1f} s, audit positive gap {m['audit_positive_gap']:.1f} J"
+            f" (flagged {m['audit_flagged']})"
         )
     print(f"  peak RSS {me:.0f} MB (children, e.g. jit compiler: {kids:.0f} MB)")
     print(f"  max loop-constraint error (fine sampling) {s['max_loop_error']:.3e} m")
@@ -97,7 +98,9 @@ def solver_settings(args, default_mesh: int, default_meshes: int) -> SolverSetti
 
 
 def bench_predictive(args):
-    s = ErgometerPredictiveSettings(solver=solver_settings(args, 100, 2))
+    s = ErgometerPredictiveSettings(solver=solver_settings(args, 50, 3))
+    if args.model:
+        s.model = args.model
     t = time.perf_counter()
     pr = ep.run(s, progress_printer("ergometer"))
     wall = time.perf_counter() - t
@@ -146,13 +149,15 @@ def bench_tracking(args):
     """Synthetic check: predictive solve of the free-hip model (the tracking model, so the
     data are reachable) at 33.5 kg m², noisy 100 Hz 'measurement' (crank 0.005 rad, torque
     5 N m, joints 1 deg), tracking fit starting from 25 kg m²."""
-    pred = ErgometerPredictiveSettings(model="ergometer-free", solver=solver_settings(args, 100, 2))
+    pred = ErgometerPredictiveSettings(
+        model="ergometer-free-minimal", solver=solver_settings(args, 50, 3)
+    )
     t = time.perf_counter()
     ppr = ep.run(pred, progress_printer("synthetic predictive"))
     tf = ppr.summary["final_crank_angle"]
     print(f"  synthetic source: predictive {time.perf_counter() - t:.0f} s, theta_f {tf:.2f}")
     trial = et.synthetic_trial(ppr, hip_offset=0.0)
-    ts = ErgometerTrackingSettings(trial=trial, solver=solver_settings(args, 100, 2))
+    ts = ErgometerTrackingSettings(trial=trial, solver=solver_settings(args, 50, 3))
     t = time.perf_counter()
     pr = et.run(ts, progress_printer("tracking"))
     wall = time.perf_counter() - t
@@ -183,6 +188,7 @@ def main() -> None:
     ap.add_argument("--jit", action="store_true")
     ap.add_argument("--warm-mu", type=float, default=None)
     ap.add_argument("--starts", type=int, default=4)
+    ap.add_argument("--model", default=None, help="ergometer predictive model (default: settings)")
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
     todo = {

@@ -16,17 +16,21 @@ from worker.problems import ergometer_predictive as ep
 from worker.problems.audit import p_model
 from worker.problems.phase import LOOP_TOL
 
+LEG = ["hip_r", "knee_r", "ankle_r", "hip_l", "knee_l", "ankle_l"]
 
-def short_settings(**solver) -> ErgometerPredictiveSettings:
+
+def short_settings(model: str = "ergometer-minimal", **solver) -> ErgometerPredictiveSettings:
     sv = {"mesh": 15, "max_meshes": 2, **solver}
     return ErgometerPredictiveSettings(
-        duration=1.0, guess_final_angle=4.0, solver=SolverSettings(**sv)
+        model=model, duration=1.0, guess_final_angle=4.0, solver=SolverSettings(**sv)
     )
 
 
-@pytest.fixture(scope="module")
-def solved() -> ProblemResult:
-    return ep.run(short_settings())
+# both formulations of the fixed-hip model: minimal coordinates (default) and the joint
+# coordinates with pedal-pin constraints
+@pytest.fixture(scope="module", params=["ergometer-minimal", "ergometer"])
+def solved(request) -> ProblemResult:
+    return ep.run(short_settings(request.param))
 
 
 def test_solve_from_rest_turns_the_crank(solved):
@@ -41,18 +45,21 @@ def test_solve_from_rest_turns_the_crank(solved):
 
 def test_initial_conditions_honoured(solved):
     first = solved.result.phase().frame.iloc[0]
+    d0 = solved.derived["ride"].iloc[0]
     m = solved.summary
-    for n in ["crank", "hip_r", "knee_r", "ankle_r", "hip_l", "knee_l", "ankle_l"]:
-        assert abs(first[f"{n}_dot"]) < 1e-9
-    for n in ["hip_r", "knee_r", "ankle_r", "hip_l", "knee_l", "ankle_l"]:
+    assert abs(first["crank_dot"]) < 1e-9
+    for n in LEG:  # joint rates from the model (coordinates or inverse kinematics)
+        assert abs(d0[f"joint_velocity_{n}"]) < 1e-8
+    for n in LEG:
         assert abs(first[f"tau_{n}"]) <= 20.0 + 1e-4  # IPOPT bound relaxation ~1e-7 rel.
     assert 0.0 <= first["crank"] <= np.pi + 1e-9
     assert m["mesh"] == {"ride": 30}
 
 
 def test_knee_bound_and_hip_box(solved):
-    fr = solved.result.phase().frame
-    assert fr["knee_r"].min() >= 0.25 - 1e-6 and fr["knee_l"].min() >= 0.25 - 1e-6
+    d = solved.derived["ride"]
+    assert d["joint_angle_knee_r"].min() >= 0.25 - 1e-6
+    assert d["joint_angle_knee_l"].min() >= 0.25 - 1e-6
     model = ep.build_model("ergometer")
     hx, hz = model.p_default[:2]
     p = solved.result.parameters
@@ -62,15 +69,20 @@ def test_knee_bound_and_hip_box(solved):
 def test_loop_constraints_on_fine_sampling(solved):
     """Independent check with the model's own constraint function, 40 points per interval."""
     res = solved.result
-    built = ep.build(short_settings(), loop_tol=LOOP_TOL)
+    built = ep.build(ErgometerPredictiveSettings.from_dict(solved.settings), loop_tol=LOOP_TOL)
     spec = built.specs["ride"]
     mesh = res.phase().mesh
     s = np.linspace(0, 1, 41)
     tau = (mesh[:-1, None] + np.diff(mesh)[:, None] * s).ravel()
     W, _ = res.sample("ride", tau)
-    q = W[: spec.model.n_q]
+    model, n = spec.model, len(tau)
+    q = W[: model.n_q]
     pm = p_model(spec, np.array(list(res.parameters.values())))
-    phi = np.asarray(spec.model.constraints.map(q.shape[1])(q, pm))
+    if model.parent is not None:  # minimal coordinates: lift to the joint coordinates
+        q = np.asarray(model.lift.map(n)(q, 0 * q, 0 * q, pm)[0])
+        model = model.parent
+    assert model.name == "ergometer"
+    phi = np.asarray(model.constraints.map(n)(q, pm))
     assert np.abs(phi).max() <= 1.2 * LOOP_TOL  # within the ±0.05 mm band (+20 % between nodes)
 
 
@@ -104,7 +116,9 @@ def test_derived_outputs_and_save_load(solved, tmp_path):
     solved.save(tmp_path / "r")
     back = ProblemResult.load(tmp_path / "r")
     assert back.kind == "ergometer-predictive"
-    assert ErgometerPredictiveSettings.from_dict(back.settings) == short_settings()
+    assert ErgometerPredictiveSettings.from_dict(back.settings) == short_settings(
+        solved.settings["model"]
+    )
     assert back.summary["final_crank_angle"] == pytest.approx(solved.summary["final_crank_angle"])
     np.testing.assert_allclose(back.derived["ride"]["crank_torque"], d["crank_torque"])
     assert back.audit["flagged"] == solved.audit["flagged"]

@@ -105,24 +105,30 @@ def test_tracking_a_hip_angle_from_the_vertical_tracks_the_thigh():
 
 
 @pytest.mark.slow
-def test_standing_start_two_phases_continuous_at_release():
+@pytest.mark.parametrize("model", ["track-minimal", "track"])
+def test_standing_start_two_phases_continuous_at_release(model):
     s = StandingStartSettings(
         prelaunch=0.2,
         launch=0.3,
         mesh_gate=4,
         guess_distance=0.5,
+        model=model,
         solver=SolverSettings(mesh=12, max_meshes=2),
     )
     pr = ss.run(s)
     assert pr.result.success
     g = pr.result.phase("prelaunch").frame
     la = pr.result.phase("launch").frame
-    # all rider states continuous at release; bicycle at rest at the gate position
+    dg0, dg1 = pr.derived["prelaunch"].iloc[0], pr.derived["prelaunch"].iloc[-1]
+    dl0 = pr.derived["launch"].iloc[0]
+    # all rider joint angles, rates and torques continuous at release (the joint angles are
+    # states of the joint-coordinate models and inverse kinematics of the minimal ones);
+    # bicycle at rest at the gate position
     for n in ["wrist", "elbow", "shoulder", "hip_r", "knee_r", "ankle_r", "hip_l", "knee_l"]:
-        assert la[n].iloc[0] == pytest.approx(g[n].iloc[-1], abs=1e-8)
-        assert la[f"{n}_dot"].iloc[0] == pytest.approx(g[f"{n}_dot"].iloc[-1], abs=1e-6)
+        assert dl0[f"joint_angle_{n}"] == pytest.approx(dg1[f"joint_angle_{n}"], abs=1e-8)
+        assert dl0[f"joint_velocity_{n}"] == pytest.approx(dg1[f"joint_velocity_{n}"], abs=1e-6)
         assert la[f"tau_{n}"].iloc[0] == pytest.approx(g[f"tau_{n}"].iloc[-1], abs=1e-5)
-        assert abs(g[f"{n}_dot"].iloc[0]) < 1e-9  # starts at rest
+        assert abs(dg0[f"joint_velocity_{n}"]) < 1e-8  # starts at rest
     assert la["x"].iloc[0] == pytest.approx(0.0, abs=1e-9)
     assert la["x_dot"].iloc[0] == pytest.approx(0.0, abs=1e-9)
     assert la["crank"].iloc[0] == pytest.approx(pr.result.parameters["crank_angle"], abs=1e-8)

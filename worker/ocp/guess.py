@@ -57,12 +57,19 @@ def initial_vector(tr: Transcription, guess: Guess | None) -> tuple[np.ndarray, 
     """Scaled NLP start point and optional multipliers {lam_x0, lam_g0}."""
     guess = guess or Guess()
     ocp: OCP = tr.ocp
+    if guess.p is None:
+        p = ocp.p0
+    elif isinstance(guess.p, Mapping):
+        p = np.array([guess.p.get(n, v) for n, v in zip(ocp.parameters, ocp.p0, strict=True)])
+    else:
+        p = np.asarray(guess.p, float)
     phases = []
     for lay in tr.layouts:
         ph = lay.phase
         T = ph.duration_initial
         if guess.sampler is not None:
             W, T = guess.sampler(ph.name, lay.tau_points)
+            W = consistent_algebraics(lay, W, p)
         else:
             W = generated_phase(ph, lay.tau_points)
             pg = guess.phases.get(ph.name)
@@ -75,17 +82,29 @@ def initial_vector(tr: Transcription, guess: Guess | None) -> tuple[np.ndarray, 
                 if not ph.free_duration:
                     T = ph.duration_initial
         phases.append({"W": W, "T": T})
-    if guess.p is None:
-        p = ocp.p0
-    elif isinstance(guess.p, Mapping):
-        p = np.array([guess.p.get(n, v) for n, v in zip(ocp.parameters, ocp.p0, strict=True)])
-    else:
-        p = np.asarray(guess.p, float)
     w0 = tr.pack(phases, p)
     lam = {}
     if guess.lam_x is not None and len(guess.lam_x) == tr.n_w and len(guess.lam_g) == len(tr.lbg):
         lam = {"lam_x0": guess.lam_x, "lam_g0": guess.lam_g}
     return w0, lam
+
+
+def consistent_algebraics(lay, W: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Re-solve the algebraic variables of a solution sampled onto a new mesh from its states
+    and controls (Phase.fun["z_consistent"]): interpolated q̈ and λ do not satisfy the
+    dynamics at the new points (measured: scaled infeasibility 1.1 at the start of a 50 ->
+    100 interval refinement of the ergometer). Values outside the z bounds are clipped."""
+    ph = lay.phase
+    fz = ph.fun.get("z_consistent")
+    if fz is None:
+        return W
+    nx, nu = ph.nx, ph.nu
+    X, U, Z = W[:nx], W[nx : nx + nu], W[nx + nu :]
+    Znew = np.asarray(fz.map(W.shape[1])(X, U, Z, p, lay.data))
+    if not np.all(np.isfinite(Znew)):
+        return W
+    Znew = np.clip(Znew, ph.zlb[:, None], ph.zub[:, None])
+    return np.vstack([X, U, Znew])
 
 
 def solution_sampler(tr: Transcription, phases: list[dict], derivs: list[np.ndarray]):

@@ -205,6 +205,13 @@ class Phase:
             ["x", "u", "z", "p", "d"],
             ["f", "g", "h", "L"],
         )
+        if g.numel() == self.nz > 0:
+            # one Newton step on 0 = g(z) (exact when g is linear in z, as for the implicit
+            # inverse dynamics): consistent algebraics for a guess moved onto a new mesh
+            step = ca.solve(ca.jacobian(g, z), g)
+            self.fun["z_consistent"] = ca.Function(
+                f"{self.name}_z_consistent", args, [z - step], ["x", "u", "z", "p", "d"], ["z_new"]
+            )
         x0, xf, T = ca.SX.sym("x0", self.nx), ca.SX.sym("xf", self.nx), ca.SX.sym("T")
         eargs = [x0, xf, T, p]
         M = _trace(self.mayer, eargs, "M")

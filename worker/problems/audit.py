@@ -47,8 +47,9 @@ def _vector_names(model, name: str, n: int) -> list[str]:
         return [name]
     if n == model.n_tau:
         return [f"{name}_{t}" for t in model.tau_names]
-    if n == model.n_c:
-        return [f"{name}_{c}" for c in model.c_names]
+    c_names = model.parent.c_names if model.parent is not None else model.c_names
+    if n == len(c_names):
+        return [f"{name}_{c}" for c in c_names]
     if n == 2:
         return [f"{name}_x", f"{name}_z"]
     return [f"{name}_{i}" for i in range(n)]
@@ -138,13 +139,17 @@ def loop_error(result: Result, specs: dict[str, PhaseSpec], n_fine: int = 10) ->
     worst = 0.0
     for name, spec in specs.items():
         m = spec.model
-        if m.n_c == 0:
+        if m.n_c == 0 and m.parent is None:
             continue
         mesh = result.phases[name].mesh
         s = np.linspace(0.0, 1.0, n_fine + 1)
         tau = (mesh[:-1, None] + np.diff(mesh)[:, None] * s[None, :]).ravel()
         W, _ = result.sample(name, tau)
-        q = W[: m.n_q]
-        phi = np.asarray(m.constraints.map(W.shape[1])(q, p_model(spec, p_ocp)))
+        q, pm, n = W[: m.n_q], p_model(spec, p_ocp), W.shape[1]
+        if m.parent is not None:  # minimal coordinates: the parent's loops, lifted
+            zero = np.zeros_like(q)
+            q = np.asarray(m.lift.map(n)(q, zero, zero, pm)[0])
+            m = m.parent
+        phi = np.asarray(m.constraints.map(n)(q, pm))
         worst = max(worst, float(np.abs(phi).max()))
     return worst

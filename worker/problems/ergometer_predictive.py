@@ -23,7 +23,14 @@ from worker.ocp import OCP, Guess, PhaseGuess
 from worker.sim import build_model
 from worker.sim.multibody import MultibodyModel
 
-from .guess import angle_at_cadence, follow_crank, inverse_dynamics, pose_table, rising_cadence
+from .guess import (
+    angle_at_cadence,
+    follow_crank,
+    inverse_dynamics,
+    pose_table,
+    project_guess,
+    rising_cadence,
+)
 from .phase import PhaseSpec, build_phase, names, prescale_guess_torques
 from .settings import ErgometerPredictiveSettings
 
@@ -65,7 +72,7 @@ def build(
         crank_inertia=s.crank_inertia, crank_load=s.crank_load, passive_scale=s.passive_scale
     )
     p_bounds = {n: (v, v) for n, v in p_guess.items()}
-    if model.name == "ergometer":
+    if "hip_x" in p_names:  # fixed-hip model: the hip joint centre is free within the box
         hx, hz = (float(p_def[0]), float(p_def[1])) if s.guess_hip is None else s.guess_hip
         box = s.hip_box
         p_bounds["hip_x"] = (p_def[0] - box, p_def[0] + box)
@@ -95,7 +102,7 @@ def build(
         parameters=p_names,
         p_bounds=p_bounds,
         p_guess=p_guess,
-        p_scale={"hip_x": 0.3, "hip_z": 1.0} if model.name == "ergometer" else None,
+        p_scale={"hip_x": 0.3, "hip_z": 1.0} if "hip_x" in p_names else None,
         objective_scale=OBJECTIVE_SCALE,
     )
     p_num = np.array([p_guess[n] for n in p_names])
@@ -117,7 +124,13 @@ def ergometer_guess(
     theta_f: float,
     n_t: int = 401,
 ) -> Guess:
-    """Rising-cadence guess (see `worker.problems.guess`) for the fixed-hip ergometer."""
+    """Rising-cadence guess (see `worker.problems.guess`) for the fixed-hip ergometer (a
+    minimal-coordinate model gets its parent's guess, projected)."""
+    if model.parent is not None:
+        g = ergometer_guess(model.parent, p, duration, theta0, theta_f, n_t)
+        pg = g.phases[PHASE]
+        pg.values = project_guess(model, pg.values, p)
+        return g
     seed = model.q_default.copy()
     if model.name == "ergometer":
         angles, qs = pose_table(model, p, "crank", theta0, seed, hold=["ankle_r", "ankle_l"])

@@ -32,7 +32,7 @@ from worker.sim import build_model
 from worker.sim.multibody import MultibodyModel
 
 from .ergometer_predictive import BuiltProblem, motion_values
-from .guess import follow_crank, inverse_dynamics, pose_table
+from .guess import follow_crank, inverse_dynamics, pose_table, project_guess
 from .phase import PhaseSpec, applied_torque, build_phase
 from .settings import ErgometerTrackingSettings
 
@@ -67,7 +67,7 @@ def build(
     s = settings
     if s.trial is None:
         raise ValueError("ergometer-tracking needs a trial")
-    model = model or build_model("ergometer-free", s.make_athlete(), s.make_bicycle())
+    model = model or build_model(s.model, s.make_athlete(), s.make_bicycle())
     if s.hip_reference not in HIP_REFERENCES:
         raise ValueError(f"hip_reference must be one of {HIP_REFERENCES}, not {s.hip_reference!r}")
     from_vertical = s.hip_reference == "vertical"
@@ -99,11 +99,10 @@ def build(
         if k == "hip" and from_vertical:
             continue  # the data bound the thigh angle, not the hip coordinate (vs the trunk)
         col = vals[:, SIGNALS.index(k)]
-        i = model.q_names.index(name)
-        # joint angle = coordinate for the legs of the free-hip model (Table 3.2 convention)
-        lo = max(model.q_lower[i], col.min() - s.joint_margin)
-        hi = min(model.q_upper[i], col.max() + s.joint_margin)
-        qb[name] = (lo, hi)
+        # joint angle = the parent coordinate of that name (Table 3.2 convention): a state
+        # of the joint-coordinate model, a limit row of the minimal-coordinate one
+        q_lo, q_hi = coordinate_bounds(model, name)
+        qb[name] = (max(q_lo, col.min() - s.joint_margin), min(q_hi, col.max() + s.joint_margin))
     spec = PhaseSpec(
         name=PHASE,
         model=model,
@@ -139,9 +138,24 @@ def build(
     )
 
 
+def coordinate_bounds(model: MultibodyModel, name: str) -> tuple[float, float]:
+    """Table A.1 bounds of a joint coordinate of the model or of its parent (limit rows of a
+    minimal-coordinate model, worker.sim.reduced)."""
+    if name in model.q_names:
+        i = model.q_names.index(name)
+        return float(model.q_lower[i]), float(model.q_upper[i])
+    i = model.limit_names.index(name)
+    return float(model.limit_lower[i]), float(model.limit_upper[i])
+
+
 def tracking_guess(model, p, t, vals, T) -> Guess:
     """The measured crank angle drives the limbs through a pose table of the free-hip model
-    (hip joint centre held at its default position); torques by inverse dynamics."""
+    (hip joint centre held at its default position); torques by inverse dynamics. A
+    minimal-coordinate model gets its parent's guess, projected."""
+    if model.parent is not None:
+        g = tracking_guess(model.parent, p, t, vals, T)
+        g.phases[PHASE].values = project_guess(model, g.phases[PHASE].values, p)
+        return g
     th_m = vals[:, 0]
     theta0 = float(th_m[0])
     seed = model.q_default.copy()

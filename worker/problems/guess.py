@@ -135,3 +135,23 @@ def inverse_dynamics(
         tau[k] = np.clip(yk[:nt], -cnk.ravel(), cpk.ravel())
         lam[k] = yk[nt:]
     return tau, lam
+
+
+def project_guess(model: MultibodyModel, values: dict, p: np.ndarray) -> dict:
+    """Guess values of a minimal-coordinate model (worker.sim.reduced) from values named after
+    its parent's coordinates: m, ṁ, m̈ by the model's `project`; torques and extra states
+    (tyre slips) carried over, multipliers dropped (the reduced model has none)."""
+    parent = model.parent
+    if parent is None:
+        return values
+    cols = [
+        np.vstack([values[f"{n}{suffix}"] for n in parent.q_names])
+        for suffix in ("", "_dot", "_ddot")
+    ]
+    m, md, mdd = (np.asarray(v) for v in model.project.map(cols[0].shape[1])(*cols, p))
+    own = {f"{n}{x}" for n in parent.q_names for x in ("", "_dot", "_ddot")}
+    own |= {f"lam_{c}" for c in parent.c_names}
+    out = {k: v for k, v in values.items() if k not in own}  # torques, extra states
+    for i, n in enumerate(model.q_names):
+        out[n], out[f"{n}_dot"], out[f"{n}_ddot"] = m[i], md[i], mdd[i]
+    return out

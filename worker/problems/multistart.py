@@ -46,7 +46,7 @@ def problem_multistart(
         if kind == "ergometer-predictive":
             from worker.sim import build_model
 
-            m = build_model("ergometer", s.make_athlete(), s.make_bicycle())
+            m = build_model(s.model, s.make_athlete(), s.make_bicycle())
             hx, hz = base.guess_hip or (float(m.p_default[0]), float(m.p_default[1]))
             d = rng.uniform(-hip_spread, hip_spread, 2) if i > 0 else np.zeros(2)
             s.guess_hip = (hx + float(d[0]), hz + float(d[1]))

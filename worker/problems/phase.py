@@ -151,6 +151,19 @@ def state_bounds(
     return b
 
 
+def limit_bounds(
+    model: MultibodyModel, q_over: Mapping[str, tuple[float, float]]
+) -> tuple[list[float], list[float]]:
+    """Bounds of a minimal-coordinate model's limit rows (the parent's coordinates and
+    rates, worker.sim.reduced); `q_bounds` overrides apply to them by name as to states."""
+    lo, hi = [], []
+    for n, a, b in zip(model.limit_names, model.limit_lower, model.limit_upper, strict=True):
+        a, b = q_over.get(n, (a, b))
+        lo.append(float(a))
+        hi.append(float(b))
+    return lo, hi
+
+
 def build_phase(spec: PhaseSpec) -> Phase:
     m = spec.model
     nq, nt, nc = m.n_q, m.n_tau, m.n_c
@@ -188,14 +201,22 @@ def build_phase(spec: PhaseSpec) -> Phase:
             cp, cn = capacity(m, q, qd, pm, spec.capacity_eps)
             cap = [tau - cp, -tau - cn]
         extra = [f(q, qd, pm) for _, f, _, _, _ in spec.extra_path]
-        return ca.vertcat(m.constraints(q, pm), *cap, *extra)
+        lim = [m.limits(q, qd, pm)] if n_lim else []
+        return ca.vertcat(m.constraints(q, pm), *cap, *extra, *lim)
 
     n_extra = len(spec.extra_path)
+    n_lim = len(m.limit_names)
+    lim_lb, lim_ub = limit_bounds(m, spec.q_bounds)
     tol = spec.loop_tol
-    h_lb = [-tol] * nc + [-np.inf] * n_cap + [e[2] for e in spec.extra_path]
-    h_ub = [tol] * nc + [0.0] * n_cap + [e[3] for e in spec.extra_path]
-    h_scale = [tol] * nc + [CAPACITY_SCALE] * n_cap + [e[4] for e in spec.extra_path]
-    assert len(h_lb) == nc + n_cap + n_extra
+    h_lb = [-tol] * nc + [-np.inf] * n_cap + [e[2] for e in spec.extra_path] + lim_lb
+    h_ub = [tol] * nc + [0.0] * n_cap + [e[3] for e in spec.extra_path] + lim_ub
+    h_scale = (
+        [tol] * nc
+        + [CAPACITY_SCALE] * n_cap
+        + [e[4] for e in spec.extra_path]
+        + list(m.limit_scale)
+    )
+    assert len(h_lb) == nc + n_cap + n_extra + n_lim
     xb = state_bounds(m, spec.q_bounds, spec.torque_model)
     x_scale = {k: max(abs(lo), abs(hi), 1e-3) for k, (lo, hi) in xb.items()}
     for n in m.q_names:  # angles: scale ~1 rad rather than the (wide) bound magnitude
@@ -235,7 +256,8 @@ def path_names(spec: PhaseSpec) -> list[str]:
         if spec.torque_model == "capacity"
         else []
     )
-    return [f"loop_{c}" for c in m.c_names] + cap + [e[0] for e in spec.extra_path]
+    extra = [e[0] for e in spec.extra_path]
+    return [f"loop_{c}" for c in m.c_names] + cap + extra + [f"limit_{n}" for n in m.limit_names]
 
 
 def prescale_guess_torques(values: dict, spec: PhaseSpec, p_model: np.ndarray, t) -> None:

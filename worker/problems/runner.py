@@ -7,7 +7,9 @@ the ±0.05 mm band is close to inconsistent with the discretised dynamics and IP
 in a poor local optimum (ergometer, 100 Hermite-Simpson intervals: θ_f 49.8 rad with the
 tight band against 78.4 rad loose, see bench/bench_problems.py); every later mesh uses the
 tight band. Convergence (issue 4): two consecutive tight-band meshes whose objectives differ
-by < objective_rtol, fine-sampled loop error <= path_tol, IPOPT success on the last mesh.
+by < objective_rtol, fine-sampled loop error <= path_tol, IPOPT success on the last mesh and
+a work-energy audit that does not flag it (a mesh that creates energy is not converged).
+Minimal-coordinate models (worker.sim.reduced) have no loop band: every mesh is tight.
 """
 
 from __future__ import annotations
@@ -141,12 +143,15 @@ def solve_continuation(
         t0 = time.perf_counter()
         built = build(tol)
         t_model = time.perf_counter() - t0
+        if all(spec.model.n_c == 0 for spec in built.specs.values()):
+            tight, tol = True, LOOP_TOL  # no loop band to relax (minimal coordinates)
         cb = _progress_adapter(progress, n_meshes, solver.max_iter)
         g = (guess or built.guess) if prev is None else prev.to_guess()
         mesh = mesh_of(n) if mesh_of is not None else n
         result = solve(built.ocp, mesh, solver.scheme, g, opts, cb, settings=settings, mesh_index=k)
         st = result.stats
         lerr = loop_error(result, built.specs)
+        aud = energy_audit(result, built.specs, solver.audit_rtol, solver.n_audit)
         change = None
         if tight and prev_tight is not None:
             change = abs(result.objective - prev_tight.objective) / max(abs(result.objective), 1e-8)
@@ -163,6 +168,8 @@ def solve_continuation(
                 "max_defect": result.accuracy["max_defect"],
                 "max_path_violation": result.accuracy["max_path_violation"],
                 "objective_change": change,
+                "audit_positive_gap": aud["positive_gap"],
+                "audit_flagged": aud["flagged"],
                 "t_build": st["t_build"] + t_model,
                 "t_solve": st["t_solve"],
             }
@@ -174,8 +181,9 @@ def solve_continuation(
             and change < solver.objective_rtol
             and lerr <= solver.path_tol
             and st["success"]
+            and not aud["flagged"]
         ):
-            converged, reason = True, "objective change and loop error within tolerance"
+            converged, reason = True, "objective change, loop error and audit within tolerance"
             break
         prev = result
         if tight:
@@ -187,7 +195,8 @@ def solve_continuation(
         "t_total": time.perf_counter() - t_start,
         "rule": (
             f"objective change < {solver.objective_rtol} between consecutive tight-band meshes, "
-            f"fine-sampled loop error <= {solver.path_tol} m, IPOPT success"
+            f"fine-sampled loop error <= {solver.path_tol} m, IPOPT success, "
+            "work-energy audit not flagged"
         ),
     }
     result.convergence = report

@@ -111,13 +111,19 @@ class ErgometerPredictiveSettings(_JsonMixin):
     capacity_eps: width (rad/s) of the concentric/eccentric blend of the torque capacity used
     in the OCP (the model's own 0.02 rad/s made IPOPT crawl: 150 iterations without progress
     on 60 intervals; 0.5 rad/s converged); None = the model's.
-    model: "ergometer" (fixed hip, the thesis's predictive model) or "ergometer-free" (free
-    hip, all its parameters fixed; used to make self-consistent synthetic tracking data).
+    model: "ergometer-minimal" (default: the thesis's fixed-hip predictive model in its 3
+    independent coordinates, worker.sim.reduced: loops closed exactly at every point),
+    "ergometer" (the same model in 7 joint coordinates + 4 pedal-pin constraints within
+    ±loop_tol; measured on the full problem: 1024 s and not converged by the rule against
+    ~1-2 min and converged, README benchmarks) or "ergometer-free" (free hip, all its
+    parameters fixed; used to make self-consistent synthetic tracking data).
+    solver: 50 -> 100 -> 200 Hermite-Simpson intervals (the minimal-coordinate problem's
+    objective changed 0.06 % from 50 to 100 intervals, but the 100-interval audit is flagged).
     """
 
     athlete: dict = field(default_factory=dict)
     bicycle: dict = field(default_factory=dict)
-    model: str = "ergometer"
+    model: str = "ergometer-minimal"
     duration: float = 5.5
     crank_inertia: float = 33.5
     crank_load: float = 0.0
@@ -135,7 +141,7 @@ class ErgometerPredictiveSettings(_JsonMixin):
     loop_tol: float = LOOP_TOL
     continuation_loop_tol: float | None = 1e-3
     baumgarte: float = BAUMGARTE_ALPHA
-    solver: SolverSettings = field(default_factory=SolverSettings)
+    solver: SolverSettings = field(default_factory=lambda: SolverSettings(mesh=50))
 
 
 @dataclass
@@ -151,6 +157,9 @@ class ErgometerTrackingSettings(_JsonMixin):
     hip_reference: what the trial's hip angle is measured from: "trunk" (Table 3.2 hip
     flexion) or "vertical" (the thigh from the downward vertical, Sec. 4.1; what StartLab's
     measured trials give).
+    model: "ergometer-free-minimal" (default: the free-hip model in its 6 independent
+    coordinates, worker.sim.reduced) or "ergometer-free" (10 joint coordinates + 4
+    pedal-pin constraints within ±0.05 mm).
     """
 
     athlete: dict = field(default_factory=dict)
@@ -172,6 +181,7 @@ class ErgometerTrackingSettings(_JsonMixin):
     inertia_guess: float = 25.0
     joint_margin: float = 0.25
     hip_reference: str = "trunk"
+    model: str = "ergometer-free-minimal"
     crank_upper: float = 150.0
     capacity_eps: float | None = 0.5
     torque_model: str = "capacity"  # or "prescaled" (thesis T_pre, see phase.py)
@@ -189,6 +199,8 @@ class StandingStartSettings(_JsonMixin):
     parallel to the frame minus this clearance wherever it is behind the seat post (smooth
     form, see `standing_start.hip_seat_margin`), m.
     mesh_gate: pre-launch intervals of the first mesh (launch: solver.mesh).
+    model: "track-minimal" (default: track and gate models in their independent coordinates,
+    worker.sim.reduced) or "track" (joint coordinates + pedal-pin constraints).
     """
 
     athlete: dict = field(default_factory=dict)
@@ -200,6 +212,7 @@ class StandingStartSettings(_JsonMixin):
     guess_distance: float = 25.0
     seat_clearance: float = 0.05
     mesh_gate: int = 20
+    model: str = "track-minimal"
     passive_scale: float = 1.0
     cda: float = 0.0
     capacity_eps: float | None = 0.5

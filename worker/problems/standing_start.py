@@ -28,7 +28,7 @@ from worker.sim.multibody import MultibodyModel
 from worker.sim.pose import solve_pose
 
 from .ergometer_predictive import BuiltProblem, motion_values
-from .guess import inverse_dynamics, rising_cadence
+from .guess import inverse_dynamics, project_guess, rising_cadence
 from .phase import PhaseSpec, build_phase, names
 from .settings import StandingStartSettings
 
@@ -42,6 +42,18 @@ P_NAMES = ["crank_angle", "z_release", "k_z", "c_z", "c_rr", "tyre_mu", "cda", "
 
 def _smax(a, b, eps=HIP_EPS):
     return 0.5 * (a + b + ca.sqrt((a - b) ** 2 + eps**2))
+
+
+GATE_MODELS = {"track-minimal": "track-gate-minimal", "track": "track-gate"}
+
+
+def build_models(s: StandingStartSettings) -> tuple[MultibodyModel, MultibodyModel]:
+    """(pre-launch, launch) models of `s.model`: the minimal-coordinate pair (default) or the
+    joint-coordinate pair with pedal-pin constraints."""
+    if s.model not in GATE_MODELS:
+        raise ValueError(f"model must be one of {tuple(GATE_MODELS)}, not {s.model!r}")
+    athlete, bike = s.make_athlete(), s.make_bicycle()
+    return build_model(GATE_MODELS[s.model], athlete, bike), build_model(s.model, athlete, bike)
 
 
 def hip_margin_fun(model: MultibodyModel, bike, clearance: float):
@@ -74,9 +86,7 @@ def build(
 ) -> BuiltProblem:
     s = settings
     bike = s.make_bicycle()
-    if models is None:
-        athlete = s.make_athlete()
-        models = (build_model("track-gate", athlete, bike), build_model("track", athlete, bike))
+    models = models or build_models(s)
     gate, track = models
     assert gate.tau_names == track.tau_names
     tp = bike.tyre
@@ -163,6 +173,15 @@ def rider_table(gate: MultibodyModel, bb_height: float, theta0: float, n: int = 
 
 
 def standing_guess(gate, track, bike, s: StandingStartSettings, p_guess: dict) -> Guess:
+    """Static standing pose in the pre-launch, rising cadence in the launch (minimal-
+    coordinate models: their parents' guess, projected)."""
+    if gate.parent is not None:
+        g = standing_guess(gate.parent, track.parent, bike, s, p_guess)
+        p_gate = np.array([s.guess_crank0, s.passive_scale])
+        p_track = np.array([p_guess[n] for n in P_NAMES[2:]])
+        for name, model, p in ((GATE, gate, p_gate), (LAUNCH, track, p_track)):
+            g.phases[name].values = project_guess(model, g.phases[name].values, p)
+        return g
     th0 = s.guess_crank0
     angles, qs = rider_table(gate, bike.bb_height, th0)
     # pre-launch: static standing pose at the initial crank angle
@@ -237,9 +256,7 @@ def summarize(result, derived) -> dict:
 def run(settings: StandingStartSettings, progress=None, models=None):
     from .runner import finish, solve_continuation
 
-    if models is None:
-        athlete, bike = settings.make_athlete(), settings.make_bicycle()
-        models = (build_model("track-gate", athlete, bike), build_model("track", athlete, bike))
+    models = models or build_models(settings)
     result, built, report = solve_continuation(
         lambda tol: build(settings, models, tol),
         settings.solver,

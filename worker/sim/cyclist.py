@@ -144,6 +144,37 @@ def leg_bodies(side: str, leg: LegPoints, segs):
     ]
 
 
+IK_COS_LIMIT = 0.9999  # keeps acos finite off the feasible set (knee >= 0.25 rad is c <= 0.969)
+
+
+def leg_ik(hip_point, phi_ref, pedal_point, phi_foot, segs) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """Joint coordinates (hip from `phi_ref`, knee, ankle; Table 3.2) of the leg whose foot
+    sits on `pedal_point` at absolute foot angle `phi_foot`: the inverse of `leg_chain`'s
+    pedal point for a knee flexed forward (the only branch a cyclist uses)."""
+    lt, ls, lf = segs["thigh"].length, segs["shank"].length, segs["foot"].length
+    ankle_pt = pedal_point - lf * (
+        PEDAL_IN_FOOT[0] * fwd(phi_foot) + PEDAL_IN_FOOT[1] * up(phi_foot)
+    )
+    d = ankle_pt - hip_point
+    d2 = ca.dot(d, d)
+    dist = ca.sqrt(d2)
+
+    def acos_clamped(c):
+        return ca.acos(ca.fmin(ca.fmax(c, -IK_COS_LIMIT), IK_COS_LIMIT))
+
+    knee = np.pi - acos_clamped((lt**2 + ls**2 - d2) / (2 * lt * ls))  # cosine rule
+    alpha = acos_clamped((lt**2 + d2 - ls**2) / (2 * lt * dist))  # hip-ankle line to thigh
+    # thigh direction = hip-ankle direction rotated forward by alpha; down(φ) has angle φ - π/2
+    phi_thigh = ca.atan2(d[1], d[0]) + alpha + np.pi / 2
+    ankle = phi_foot - (phi_thigh - knee)
+    return phi_thigh - phi_ref, knee, ankle
+
+
+def foot_angle(phi_ref, hip, knee, ankle):
+    """Absolute foot angle of `leg_chain` (the inverse of `leg_ik`'s last input)."""
+    return phi_ref + hip - knee + ankle
+
+
 def leg_length_to_pedal(athlete: Athlete) -> float:
     """Hip-to-pedal-spindle distance with a straight knee and neutral ankle (m)."""
     segs = athlete.segments()

@@ -29,10 +29,14 @@ from worker.sim.bicycle import Bicycle
 from worker.sim.cyclist import (
     JOINT_BOUNDS,
     JOINT_RATE_BOUNDS,
+    SPINE_ANGLE,
     add_arms,
     add_legs,
     add_pedal_constraints,
+    arm_chain_from_grip,
     crank_pedals,
+    foot_angle,
+    leg_ik,
     leg_length_to_pedal,
     pedal_outputs,
     trunk_from_shoulder,
@@ -41,6 +45,7 @@ from worker.sim.cyclist import (
 from worker.sim.multibody import Body, ModelBuilder, MultibodyModel
 from worker.sim.passive_torque import ERGOMETER_HIP_OFFSET
 from worker.sim.pose import project_pose, solve_pose
+from worker.sim.reduced import reduce_model
 
 ERGOMETER_INERTIA = 33.5  # kg m^2, Sec. 4.2.3 (fitted effective flywheel inertia)
 DEFAULT_CRANK_ANGLE = np.deg2rad(75.0)  # Sec. 4.3.2 initial guesses "crank at 75 degrees"
@@ -143,6 +148,49 @@ def build_ergometer_fixed_hip(
     return model
 
 
+MIN_Q = ["crank", "foot_r", "foot_l"]
+FOOT_BOUNDS = (-np.pi, np.pi)  # rad, absolute foot angle (the joint limits bind first)
+FOOT_RATE_BOUNDS = (-30.0, 30.0)  # rad/s, idem
+
+
+def build_ergometer_minimal(
+    athlete: Athlete | None = None, bike: Bicycle | None = None
+) -> MultibodyModel:
+    """The fixed-hip ergometer (same bodies, joints, parameters) in its 3 independent
+    coordinates m = [crank, foot_r, foot_l] (absolute foot angles), worker.sim.reduced:
+    hip, knee and ankle follow from the pedal position by two-link inverse kinematics."""
+    athlete = athlete or Athlete()
+    bike = bike or Bicycle()
+    parent = build_ergometer_fixed_hip(athlete, bike)
+    segs = athlete.segments()
+
+    def q_of_m(m, p):
+        pr, pl = crank_pedals(ca.DM([0.0, 0.0]), 0.0, m[0], bike.crank_length)
+        hip = p[0:2]  # hip_x, hip_z
+        right = leg_ik(hip, 0.0, pr, m[1], segs)
+        left = leg_ik(hip, 0.0, pl, m[2], segs)
+        return ca.vertcat(m[0], *right, *left)
+
+    def m_of_q(q, p):
+        return ca.vertcat(
+            q[0], foot_angle(0.0, *ca.vertsplit(q[1:4])), foot_angle(0.0, *ca.vertsplit(q[4:7]))
+        )
+
+    n_feet = len(MIN_Q) - 1
+    return reduce_model(
+        parent,
+        "ergometer-minimal",
+        MIN_Q,
+        q_of_m,
+        m_of_q,
+        np.r_[CRANK_BOUNDS[0], [FOOT_BOUNDS[0]] * n_feet],
+        np.r_[CRANK_BOUNDS[1], [FOOT_BOUNDS[1]] * n_feet],
+        np.r_[CRANK_RATE_BOUNDS[0], [FOOT_RATE_BOUNDS[0]] * n_feet],
+        np.r_[CRANK_RATE_BOUNDS[1], [FOOT_RATE_BOUNDS[1]] * n_feet],
+        {"coordinates": "minimal: crank, absolute foot angles (worker.sim.reduced)"},
+    )
+
+
 def build_ergometer_free_hip(
     athlete: Athlete | None = None, bike: Bicycle | None = None
 ) -> MultibodyModel:
@@ -183,6 +231,50 @@ def build_ergometer_free_hip(
         model, p_default, guess, fixed=["crank"], point_targets={"hip_r": hip_target}
     )
     return model
+
+
+FREE_MIN_Q = ["crank", *ARM_Q, "foot_r", "foot_l"]
+
+
+def build_ergometer_free_minimal(
+    athlete: Athlete | None = None, bike: Bicycle | None = None
+) -> MultibodyModel:
+    """The free-hip ergometer in its 6 independent coordinates m = [crank, wrist, elbow,
+    shoulder, foot_r, foot_l]: the arm chain from the grip places the trunk and the hips,
+    the legs follow by two-link inverse kinematics (worker.sim.reduced)."""
+    athlete = athlete or Athlete()
+    bike = bike or Bicycle()
+    parent = build_ergometer_free_hip(athlete, bike)
+    segs = athlete.segments()
+    tg = trunk_geometry(segs)
+
+    def q_of_m(m, p):
+        pr, pl = crank_pedals(ca.DM([0.0, 0.0]), 0.0, m[0], bike.crank_length)
+        grip = p[1:3]  # bar_x, bar_z
+        arm = arm_chain_from_grip(grip, bike.hand_angle, m[1], m[2], m[3], segs)
+        hip, _, _ = trunk_from_shoulder(arm.shoulder, arm.phi_trunk, tg)
+        right = leg_ik(hip, arm.phi_trunk, pr, m[4], segs)
+        left = leg_ik(hip, arm.phi_trunk, pl, m[5], segs)
+        return ca.vertcat(m[0], m[1], m[2], m[3], *right, *left)
+
+    def m_of_q(q, p):
+        phi_trunk = bike.hand_angle - q[1] - q[2] - q[3] + SPINE_ANGLE  # arm_chain_from_grip
+        feet = [foot_angle(phi_trunk, *ca.vertsplit(q[i : i + 3])) for i in (4, 7)]
+        return ca.vertcat(q[0], q[1], q[2], q[3], *feet)
+
+    lo, hi, vlo, vhi = _bounds(["crank", *ARM_Q])
+    return reduce_model(
+        parent,
+        "ergometer-free-minimal",
+        FREE_MIN_Q,
+        q_of_m,
+        m_of_q,
+        np.r_[lo, [FOOT_BOUNDS[0]] * 2],
+        np.r_[hi, [FOOT_BOUNDS[1]] * 2],
+        np.r_[vlo, [FOOT_RATE_BOUNDS[0]] * 2],
+        np.r_[vhi, [FOOT_RATE_BOUNDS[1]] * 2],
+        {"coordinates": "minimal: crank, arm joints, absolute foot angles (worker.sim.reduced)"},
+    )
 
 
 def _points(b: ModelBuilder, base: dict, legs, upper) -> None:

@@ -96,6 +96,17 @@ class MultibodyModel:
     derived: ca.Function  # (q, qd, qdd, tau, lam, s, p) -> named outputs
     points: ca.Function  # (q, p) -> named 2-vectors of the stick figure (plotting)
     description: dict[str, str] = field(default_factory=dict)
+    # Minimal-coordinate models (worker.sim.reduced): the constrained model they embed,
+    # lift (m, ṁ, m̈, p) -> (q, q̇, q̈) of the parent, project = its left inverse, and the
+    # parent's coordinate bounds as path limits (q, q̇, p) -> rows. None/empty otherwise.
+    parent: MultibodyModel | None = None
+    lift: ca.Function | None = None
+    project: ca.Function | None = None
+    limits: ca.Function | None = None
+    limit_names: list[str] = field(default_factory=list)
+    limit_lower: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    limit_upper: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    limit_scale: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def n_q(self) -> int:

@@ -39,10 +39,14 @@ from worker.sim.bicycle import Bicycle
 from worker.sim.cyclist import (
     JOINT_BOUNDS,
     JOINT_RATE_BOUNDS,
+    SPINE_ANGLE,
     add_arms,
     add_legs,
     add_pedal_constraints,
+    arm_chain_from_grip,
     crank_pedals,
+    foot_angle,
+    leg_ik,
     pedal_outputs,
     rot,
     trunk_from_shoulder,
@@ -51,12 +55,15 @@ from worker.sim.cyclist import (
 from worker.sim.ergometer import (
     ARM_Q,
     DEFAULT_CRANK_ANGLE,
+    FOOT_BOUNDS,
+    FOOT_RATE_BOUNDS,
     LEG_Q,
     build_stateless,
     default_hip_position,
 )
 from worker.sim.multibody import Body, ModelBuilder, MultibodyModel
 from worker.sim.pose import solve_pose
+from worker.sim.reduced import reduce_model
 from worker.sim.smoothing import pos
 from worker.sim.tyre import (
     CDA_DEFAULT,
@@ -231,3 +238,97 @@ def _default_pose(model, athlete, bike, p, frame: bool) -> np.ndarray:
 def gate_to_track_state(gate_q: np.ndarray, crank_angle: float) -> np.ndarray:
     """Track coordinates from gate coordinates (frame at x = z = pitch = 0)."""
     return np.concatenate([[0.0, 0.0, 0.0, 0.0, crank_angle], np.asarray(gate_q, dtype=float)])
+
+
+FRAME_Q = ["x", "z", "pitch", "front_wheel", "crank"]
+FEET = ["foot_r", "foot_l"]
+
+
+def _rider_q(athlete: Athlete, bike: Bicycle, origin, pitch, crank, arm_m, feet_m):
+    """Joint coordinates of `_rider`'s arms and legs from the arm joints and the absolute foot
+    angles (legs by two-link inverse kinematics, cyclist.leg_ik)."""
+    segs = athlete.segments()
+    pr, pl = crank_pedals(origin, pitch, crank, bike.crank_length)
+    grip = origin + ca.mtimes(rot(pitch), ca.DM(bike.handlebar))
+    arm = arm_chain_from_grip(grip, pitch + bike.hand_angle, *arm_m, segs)
+    hip, _, _ = trunk_from_shoulder(arm.shoulder, arm.phi_trunk, trunk_geometry(segs))
+    right = leg_ik(hip, arm.phi_trunk, pr, feet_m[0], segs)
+    left = leg_ik(hip, arm.phi_trunk, pl, feet_m[1], segs)
+    return [*arm_m, *right, *left]
+
+
+def _feet_of_q(bike: Bicycle, pitch, arm_legs):
+    """Absolute foot angles from [wrist, elbow, shoulder, hip_r, ..., ankle_l] (inverse of
+    `_rider_q`'s inputs; arm_chain_from_grip's trunk angle)."""
+    w, e, sh = arm_legs[0], arm_legs[1], arm_legs[2]
+    phi_trunk = pitch + bike.hand_angle - w - e - sh + SPINE_ANGLE
+    return [foot_angle(phi_trunk, *ca.vertsplit(arm_legs[i : i + 3])) for i in (3, 6)]
+
+
+def _minimal_bounds(names):
+    lo, hi, vlo, vhi = _bounds([n for n in names if n not in FEET])
+    nf = len(FEET)
+    return (
+        np.r_[lo, [FOOT_BOUNDS[0]] * nf],
+        np.r_[hi, [FOOT_BOUNDS[1]] * nf],
+        np.r_[vlo, [FOOT_RATE_BOUNDS[0]] * nf],
+        np.r_[vhi, [FOOT_RATE_BOUNDS[1]] * nf],
+    )
+
+
+def build_track_minimal(
+    athlete: Athlete | None = None, bike: Bicycle | None = None
+) -> MultibodyModel:
+    """The track model in its 10 independent coordinates [x, z, pitch, front_wheel, crank,
+    wrist, elbow, shoulder, foot_r, foot_l] (worker.sim.reduced)."""
+    athlete = athlete or Athlete()
+    bike = bike or Bicycle()
+    parent = build_track(athlete, bike)
+    m_names = [*FRAME_Q, *ARM_Q, *FEET]
+
+    def q_of_m(m, p):
+        origin = ca.vertcat(m[0], bike.bb_height + m[1])
+        rider = _rider_q(athlete, bike, origin, m[2], m[4], ca.vertsplit(m[5:8]), [m[8], m[9]])
+        return ca.vertcat(m[0], m[1], m[2], m[3], m[4], *rider)
+
+    def m_of_q(q, p):
+        return ca.vertcat(q[0:8], *_feet_of_q(bike, q[2], q[5:14]))
+
+    return reduce_model(
+        parent,
+        "track-minimal",
+        m_names,
+        q_of_m,
+        m_of_q,
+        *_minimal_bounds(m_names),
+        {"coordinates": "minimal: frame, crank, arm joints, foot angles (worker.sim.reduced)"},
+    )
+
+
+def build_track_gate_minimal(
+    athlete: Athlete | None = None, bike: Bicycle | None = None
+) -> MultibodyModel:
+    """The gate-clamped model in its 5 independent coordinates [wrist, elbow, shoulder,
+    foot_r, foot_l] (worker.sim.reduced)."""
+    athlete = athlete or Athlete()
+    bike = bike or Bicycle()
+    parent = build_track_gate(athlete, bike)
+    m_names = [*ARM_Q, *FEET]
+    origin = ca.DM([0.0, bike.bb_height])
+
+    def q_of_m(m, p):
+        rider = _rider_q(athlete, bike, origin, 0.0, p[0], ca.vertsplit(m[0:3]), [m[3], m[4]])
+        return ca.vertcat(*rider)
+
+    def m_of_q(q, p):
+        return ca.vertcat(q[0:3], *_feet_of_q(bike, 0.0, q))
+
+    return reduce_model(
+        parent,
+        "track-gate-minimal",
+        m_names,
+        q_of_m,
+        m_of_q,
+        *_minimal_bounds(m_names),
+        {"coordinates": "minimal: arm joints, foot angles (worker.sim.reduced)"},
+    )
