@@ -268,7 +268,8 @@ class Transcription:
             add("path", ph.name, cons, np.tile(c_lo, per * N), np.tile(c_hi, per * N))
             end = self._end_function(lay)(W[:, -1], P, D[:, -1])
             add("path_end", ph.name, end, c_lo, c_hi)
-            J = J + ca.sum2(Jint)
+            if ph.lagrange is not None:  # else Jint ≡ 0; keeping it costs a reverse sweep
+                J = J + ca.sum2(Jint)  # through every interval per gradient (measured 8 %)
             xs = ca.DM(ph.xs)
             x0, xf = W[: ph.nx, 0] * xs, W[: ph.nx, -1] * xs
             M, b = ph.fun["endpoint"](x0, xf, T, P * ca.DM(ocp.ps))
