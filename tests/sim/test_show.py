@@ -5,7 +5,7 @@ import pytest
 from worker.sim.show import load_athlete, show_model
 
 
-@pytest.mark.parametrize("name", ["ergometer", "ergometer-free", "track"])
+@pytest.mark.parametrize("name", ["ergometer", "ergometer-free", "track", "ergometer-minimal"])
 def test_show_model_writes_png_and_table(tmp_path, name):
     out = tmp_path / f"{name}.png"
     text = show_model(name, None, out)

@@ -100,7 +100,7 @@ def draw(model: MultibodyModel, out_png: Path, bike: Bicycle) -> None:
         k: np.array(v).ravel()
         for k, v in model.points(q=model.q_default, p=model.p_default).items()
     }
-    if model.name == "ergometer":  # HAT fixed: show it leaning 45° from the hip
+    if (model.parent or model).name == "ergometer":  # HAT fixed: show it leaning 45°
         hip = pts["hip_r"]
         pts["shoulder"] = hip + 0.55 * np.array([np.sin(np.pi / 4), np.cos(np.pi / 4)])
     fig, ax = plt.subplots(figsize=(6, 6))
