@@ -3,6 +3,7 @@ iterations, objective, mesh, peak RSS, loop error, energy-audit gap and the thes
 
     OMP_NUM_THREADS=1 .venv/bin/python bench/bench_problems.py [--problem NAME|all]
         [--mesh N] [--max-meshes K] [--jit] [--out DIR] [--starts N] [--model NAME]
+        [--source DIR]
 
 Problems: ergometer-predictive (5.5 s, Sec. 4.3), standing-start (1 s + 4 s, Sec. 5.2),
 tracking-synthetic (predictive solve at 33.5 kg m² -> noisy synthetic trial -> tracking fit),
@@ -149,15 +150,22 @@ def bench_tracking(args):
     """Synthetic check: predictive solve of the free-hip model (the tracking model, so the
     data are reachable) at 33.5 kg m², noisy 100 Hz 'measurement' (crank 0.005 rad, torque
     5 N m, joints 1 deg), tracking fit starting from 25 kg m²."""
-    pred = ErgometerPredictiveSettings(
-        model="ergometer-free-minimal", solver=solver_settings(args, 50, 3)
-    )
     t = time.perf_counter()
-    ppr = ep.run(pred, progress_printer("synthetic predictive"))
+    if args.source:  # a saved synthetic source (ProblemResult directory) instead of solving
+        from worker.problems import ProblemResult
+
+        ppr = ProblemResult.load(args.source)
+    else:
+        pred = ErgometerPredictiveSettings(
+            model="ergometer-free-minimal", solver=solver_settings(args, 50, 3)
+        )
+        ppr = ep.run(pred, progress_printer("synthetic predictive"))
+        if args.out:
+            ppr.save(Path(args.out) / "tracking-source")
     tf = ppr.summary["final_crank_angle"]
     print(f"  synthetic source: predictive {time.perf_counter() - t:.0f} s, theta_f {tf:.2f}")
     trial = et.synthetic_trial(ppr, hip_offset=0.0)
-    ts = ErgometerTrackingSettings(trial=trial, solver=solver_settings(args, 50, 3))
+    ts = ErgometerTrackingSettings(trial=trial, solver=solver_settings(args, 100, 2))
     t = time.perf_counter()
     pr = et.run(ts, progress_printer("tracking"))
     wall = time.perf_counter() - t
@@ -189,6 +197,7 @@ def main() -> None:
     ap.add_argument("--warm-mu", type=float, default=None)
     ap.add_argument("--starts", type=int, default=4)
     ap.add_argument("--model", default=None, help="ergometer predictive model (default: settings)")
+    ap.add_argument("--source", default=None, help="tracking: saved synthetic source directory")
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
     todo = {

@@ -203,7 +203,7 @@ def make_summarize(t_trial: np.ndarray, vals: np.ndarray, hip_reference: str = "
 def run(settings: ErgometerTrackingSettings, progress=None, model=None):
     from .runner import finish, solve_continuation
 
-    model = model or build_model("ergometer-free", settings.make_athlete(), settings.make_bicycle())
+    model = model or build_model(settings.model, settings.make_athlete(), settings.make_bicycle())
     t, vals = trial_arrays(settings.trial)
     result, built, report = solve_continuation(
         lambda tol: build(settings, model, tol),
