@@ -149,6 +149,10 @@ def build_ergometer_fixed_hip(
 
 
 MIN_Q = ["crank", "foot_r", "foot_l"]
+# The crank + flywheel is one body driven only by the pedal forces and the load: its row of
+# the residual at λ = 0 is I_c θ̈ + load = Σ L λ·e_t, the crank torque of `pedal_outputs`
+# (∂φ/∂crank = -L e_t per pedal).
+CRANK_TORQUE_ROW = {"crank_torque": 0}
 FOOT_BOUNDS = (-np.pi, np.pi)  # rad, absolute foot angle (the joint limits bind first)
 FOOT_RATE_BOUNDS = (-30.0, 30.0)  # rad/s, idem
 
@@ -188,6 +192,7 @@ def build_ergometer_minimal(
         np.r_[CRANK_RATE_BOUNDS[0], [FOOT_RATE_BOUNDS[0]] * n_feet],
         np.r_[CRANK_RATE_BOUNDS[1], [FOOT_RATE_BOUNDS[1]] * n_feet],
         {"coordinates": "minimal: crank, absolute foot angles (worker.sim.reduced)"},
+        residual_outputs=CRANK_TORQUE_ROW,
     )
 
 
@@ -274,6 +279,7 @@ def build_ergometer_free_minimal(
         np.r_[vlo, [FOOT_RATE_BOUNDS[0]] * 2],
         np.r_[vhi, [FOOT_RATE_BOUNDS[1]] * 2],
         {"coordinates": "minimal: crank, arm joints, absolute foot angles (worker.sim.reduced)"},
+        residual_outputs=CRANK_TORQUE_ROW,
     )
 
 

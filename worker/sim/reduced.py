@@ -46,9 +46,13 @@ def reduce_model(
     md_lower: np.ndarray,
     md_upper: np.ndarray,
     description: dict[str, str] | None = None,
+    residual_outputs: dict[str, int] | None = None,
 ) -> MultibodyModel:
     """The parent model in coordinates m with q = q_of_m(m, p); m_of_q is its left inverse
-    (used to turn parent-coordinate guesses and trials into m)."""
+    (used to turn parent-coordinate guesses and trials into m). residual_outputs: derived
+    outputs that equal one row of the parent's residual at λ = 0 (name -> parent coordinate
+    index), computed from that row instead of from the least-squares λ: much cheaper inside
+    an objective (the tracking problem's crank torque)."""
     nm, nq, nt = len(m_names), parent.n_q, parent.n_tau
     m, md, mdd = ca.SX.sym("m", nm), ca.SX.sym("md", nm), ca.SX.sym("mdd", nm)
     tau, s = ca.SX.sym("tau", nt), ca.SX.sym("s", parent.n_s)
@@ -76,6 +80,8 @@ def reduce_model(
     theta_dot = parent.joint_velocities(q, qd, p)
     d_out = parent.derived(q=q, qd=qd, qdd=qdd, tau=tau, lam=lam, s=s, p=p)
     d_names = list(parent.derived.name_out())
+    for out_name, row in (residual_outputs or {}).items():
+        d_out[out_name] = r0[row]
     pts = parent.points(q=q, p=p)
     pt_names = list(parent.points.name_out())
 
