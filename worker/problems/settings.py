@@ -85,7 +85,12 @@ class SolverSettings(_JsonMixin):
     max_iter: int = 1000
     max_cpu_time: float | None = None
     jit: bool = False  # engine option: generate + compile C for the NLP functions (gcc)
-    warm_mu_init: float | None = None  # IPOPT mu_init on warm-started meshes (None: default)
+    # IPOPT mu_init on warm-started meshes (None: default). IPOPT reads mu_init only with
+    # mu_strategy "monotone" (ipopt_extra); with the default adaptive strategy it changes
+    # nothing (measured: identical iterations). Measured on the 5.5 s ergometer, 100 -> 200
+    # intervals: default 348 it, 79.43 rad; monotone mu 1e-4 + bound_push 1e-6 407 it, 79.33;
+    # adaptive + bound_push 1e-6 259 it but 79.31 rad; monotone 1e-3 1057 it.
+    warm_mu_init: float | None = None
     ipopt_extra: dict = field(default_factory=dict)  # any other ipopt.* option
     audit_rtol: float = 0.01
     n_audit: int = 10  # fine samples per interval for the audit
