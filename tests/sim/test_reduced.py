@@ -56,6 +56,9 @@ def test_reduced_dynamics_equal_the_parents_kkt_solution(model):
         np.testing.assert_allclose(
             np.asarray(d["joint_angle"]).ravel(), q[1:], atol=1e-12
         )  # the ergometer's joint angles are its parent's coordinates
+        for i, n in enumerate(par.q_names[1:], start=1):  # and are outputs by their names
+            assert float(d[n]) == pytest.approx(q[i], abs=1e-12)
+            assert float(d[f"{n}_dot"]) == pytest.approx(qd[i], abs=1e-12)
 
 
 def min_knee(model, tr, p) -> float:

@@ -82,6 +82,13 @@ def reduce_model(
     d_names = list(parent.derived.name_out())
     for out_name, row in (residual_outputs or {}).items():
         d_out[out_name] = r0[row]
+    # the parent's coordinates and rates that are not coordinates here, as outputs: results
+    # keep the joint-coordinate columns (hip_r, hip_r_dot, ...) of the constrained models
+    own_names = set(m_names)
+    for i, n in enumerate(parent.q_names):
+        if n not in own_names:
+            d_out[n], d_out[f"{n}_dot"] = q[i], qd[i]
+            d_names += [n, f"{n}_dot"]
     pts = parent.points(q=q, p=p)
     pt_names = list(parent.points.name_out())
 
