@@ -3,7 +3,7 @@ iterations, objective, mesh, peak RSS, loop error, energy-audit gap and the thes
 
     OMP_NUM_THREADS=1 .venv/bin/python bench/bench_problems.py [--problem NAME|all]
         [--mesh N] [--max-meshes K] [--jit] [--out DIR] [--starts N] [--model NAME]
-        [--source DIR]
+        [--source DIR] [--threads N]
 
 Problems: ergometer-predictive (5.5 s, Sec. 4.3), standing-start (1 s + 4 s, Sec. 5.2),
 tracking-synthetic (predictive solve at 33.5 kg m² -> noisy synthetic trial -> tracking fit),
@@ -95,6 +95,7 @@ def solver_settings(args, default_mesh: int, default_meshes: int) -> SolverSetti
         max_meshes=args.max_meshes or default_meshes,
         jit=args.jit,
         warm_mu_init=args.warm_mu,
+        threads=args.threads,
     )
 
 
@@ -198,6 +199,7 @@ def main() -> None:
     ap.add_argument("--starts", type=int, default=4)
     ap.add_argument("--model", default=None, help="ergometer predictive model (default: settings)")
     ap.add_argument("--source", default=None, help="tracking: saved synthetic source directory")
+    ap.add_argument("--threads", type=int, default=1, help="function-evaluation threads")
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
     todo = {

@@ -46,6 +46,7 @@ class SolverSettingsIn(BaseModel):
     audit_rtol: float | None = Field(None, gt=0)
     n_audit: int | None = Field(None, ge=2, le=100)
     ipopt_extra: dict[str, Any] | None = Field(None, description="any other ipopt.* option")
+    threads: int | None = Field(None, ge=1, le=16, description="function-evaluation threads")
 
 
 # Top-level fields of the worker's settings dataclasses (besides `solver`), by kind.

@@ -138,3 +138,13 @@ def test_cancel_stops_the_solve(tmp_path):
     assert 3 <= seen[-1]["iteration"] <= 4
     assert set(seen[0]) >= {"iteration", "objective", "inf_pr", "mesh_step", "percent"}
     assert not (tmp_path / "problem.json").exists()
+
+
+def test_threaded_evaluation_gives_the_same_solve():
+    """SolverSettings.threads > 1 evaluates the intervals in threads: same iterates."""
+    one = ep.run(short_settings(max_meshes=1))
+    two = ep.run(short_settings(max_meshes=1, threads=2))
+    assert two.result.stats["iterations"] == one.result.stats["iterations"]
+    assert two.summary["final_crank_angle"] == pytest.approx(
+        one.summary["final_crank_angle"], rel=1e-9
+    )

@@ -148,7 +148,18 @@ def solve_continuation(
         cb = _progress_adapter(progress, n_meshes, solver.max_iter)
         g = (guess or built.guess) if prev is None else prev.to_guess()
         mesh = mesh_of(n) if mesh_of is not None else n
-        result = solve(built.ocp, mesh, solver.scheme, g, opts, cb, settings=settings, mesh_index=k)
+        result = solve(
+            built.ocp,
+            mesh,
+            solver.scheme,
+            g,
+            opts,
+            cb,
+            settings=settings,
+            mesh_index=k,
+            map_mode="thread" if solver.threads > 1 else "serial",
+            n_threads=solver.threads,
+        )
         st = result.stats
         lerr = loop_error(result, built.specs)
         aud = energy_audit(result, built.specs, solver.audit_rtol, solver.n_audit)

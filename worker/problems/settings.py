@@ -92,6 +92,10 @@ class SolverSettings(_JsonMixin):
     # adaptive + bound_push 1e-6 259 it but 79.31 rad; monotone 1e-3 1057 it.
     warm_mu_init: float | None = None
     ipopt_extra: dict = field(default_factory=dict)  # any other ipopt.* option
+    # threads evaluating the per-interval functions (CasADi map "thread"); IPOPT/MUMPS stay
+    # serial. Measured, 5.5 s ergometer, 50 intervals, idle 2-core VM: 1 thread 11.3 s,
+    # 2 threads 8.8 s, same iterations. Default 1: job workers already run in parallel.
+    threads: int = 1
     audit_rtol: float = 0.01
     n_audit: int = 10  # fine samples per interval for the audit
 
