@@ -14,10 +14,10 @@ closes the loops exactly. Derived outputs that need the constraint forces (pedal
 crank torque) recover λ from the full residual by least squares,
     Φ_qᵀ λ = -r(..., λ = 0)   (exact when the reduced equations hold; r(λ=0) ∈ range Φ_qᵀ).
 The joint bounds of the parent's coordinates become path constraints (`limits`).
-Why it pays (ergometer predictive, 5.5 s, 100 Hermite-Simpson intervals, IPOPT/MUMPS): the
-parent formulation needed a 1 mm band on the first mesh and 319 iterations; the reduced one
-280 iterations on the exact loop and the objective moved by 0.3 % from 50 to 100 intervals
-(bench/bench_problems.py has the current figures).
+Why it pays (ergometer predictive, 5.5 s, Hermite-Simpson, IPOPT/MUMPS, this 2-core VM): the
+parent formulation needed a 1 mm band on the first mesh and 1024 s for 100 -> 200 -> 400
+intervals without converging; the reduced one converged on 50 -> 100 -> 200 in 110 s
+(objective change 0.08 % from 100 to 200; bench/bench_problems.py, README).
 The inverse kinematics has a branch point at a straight knee (G ∝ 1/sin(knee)); the knee's
 lower bound (0.25 rad, Table A.1 raised, cyclist.JOINT_BOUNDS) keeps every point away from it.
 """
@@ -78,25 +78,23 @@ def reduce_model(
     cap_pos, cap_neg = parent.torque_capacity(q, qd, p)
     theta = parent.joint_angles(q, p)
     theta_dot = parent.joint_velocities(q, qd, p)
+    # parent coordinates that are not coordinates here (the legs' joint angles)
+    lim_idx = [i for i, n in enumerate(parent.q_names) if n not in set(m_names)]
     d_out = parent.derived(q=q, qd=qd, qdd=qdd, tau=tau, lam=lam, s=s, p=p)
     d_names = list(parent.derived.name_out())
     for out_name, row in (residual_outputs or {}).items():
         d_out[out_name] = r0[row]
-    # the parent's coordinates and rates that are not coordinates here, as outputs: results
-    # keep the joint-coordinate columns (hip_r, hip_r_dot, ...) of the constrained models
-    own_names = set(m_names)
-    for i, n in enumerate(parent.q_names):
-        if n not in own_names:
-            d_out[n], d_out[f"{n}_dot"] = q[i], qd[i]
-            d_names += [n, f"{n}_dot"]
+    # ... as outputs, so that results keep the constrained models' columns (hip_r, hip_r_dot)
+    for i in lim_idx:
+        n = parent.q_names[i]
+        d_out[n], d_out[f"{n}_dot"] = q[i], qd[i]
+        d_names += [n, f"{n}_dot"]
     pts = parent.points(q=q, p=p)
     pt_names = list(parent.points.name_out())
 
-    # parent coordinates that are not coordinates here: their Table A.1 bounds as limits
+    # ... and with their Table A.1 bounds as path limits
     mq = ca.SX.sym("q", nq)
     m_expr = m_of_q(mq, p)
-    own = {n for n in m_names}
-    lim_idx = [i for i, n in enumerate(parent.q_names) if n not in own]
     lim_names = [parent.q_names[i] for i in lim_idx] + [f"{parent.q_names[i]}_dot" for i in lim_idx]
     limits = ca.vertcat(*[q[i] for i in lim_idx], *[qd[i] for i in lim_idx])
     lim_lo = np.r_[parent.q_lower[lim_idx], parent.qd_lower[lim_idx]]
