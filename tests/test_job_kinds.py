@@ -136,3 +136,31 @@ def test_closed_value_sets_are_refused_at_submission():
             assert clean_settings(kind, {"torque_model": tm})["torque_model"] == tm
         with pytest.raises(ValidationError, match="torque_model"):
             clean_settings(kind, {"torque_model": "bogus"})
+
+
+def test_model_names_are_refused_at_submission_and_by_the_worker():
+    """A model the problem cannot use (e.g. the track model for the ergometer) is a 422 at
+    submission; the worker refuses it too, naming the allowed ones."""
+    from typing import get_args
+
+    from pydantic import ValidationError
+
+    from backend.jobs.kinds import KIND_TYPED_FIELDS, clean_settings
+    from worker.problems import ergometer_predictive as ep
+    from worker.problems import ergometer_tracking as et
+    from worker.problems import standing_start as ss
+    from worker.problems.settings import ErgometerPredictiveSettings
+
+    worker_models = {
+        "ergometer-predictive": ep.MODELS,
+        "ergometer-tracking": et.MODELS,
+        "standing-start": tuple(ss.GATE_MODELS),
+    }
+    for kind, allowed in worker_models.items():
+        literal = get_args(KIND_TYPED_FIELDS[kind]["model"])[0]
+        assert set(get_args(literal)) == set(allowed)
+        assert clean_settings(kind, {"model": allowed[0]})["model"] == allowed[0]
+        with pytest.raises(ValidationError, match="model"):
+            clean_settings(kind, {"model": "track-gate"})
+    with pytest.raises(ValueError, match="model must be one of"):
+        ep.build(ErgometerPredictiveSettings(model="track"))

@@ -114,11 +114,23 @@ PROBLEM_FIELDS: dict[str, tuple[str, ...]] = {
 # Fields whose value set is closed are typed here, so a bad value is a 422 at submission
 # instead of a failed job (the worker's own check stays the authority).
 TYPED_FIELDS: dict[str, Any] = {"torque_model": Literal["capacity", "prescaled"] | None}
+# ... and per kind (mirrors the worker's MODELS tuples; tests/test_job_kinds.py checks them)
+KIND_TYPED_FIELDS: dict[str, dict[str, Any]] = {
+    "ergometer-predictive": {
+        "model": Literal[
+            "ergometer-minimal", "ergometer", "ergometer-free-minimal", "ergometer-free"
+        ]
+        | None
+    },
+    "ergometer-tracking": {"model": Literal["ergometer-free-minimal", "ergometer-free"] | None},
+    "standing-start": {"model": Literal["track-minimal", "track"] | None},
+}
 
 
 def _problem_schema(kind: str) -> type[BaseModel]:
     fields: dict[str, Any] = {
-        name: (TYPED_FIELDS.get(name, Any), None) for name in PROBLEM_FIELDS[kind]
+        name: (KIND_TYPED_FIELDS[kind].get(name, TYPED_FIELDS.get(name, Any)), None)
+        for name in PROBLEM_FIELDS[kind]
     }
     fields["solver"] = (SolverSettingsIn | None, None)
     name = "".join(p.capitalize() for p in kind.split("-")) + "Settings"

@@ -36,6 +36,14 @@ from .settings import ErgometerPredictiveSettings
 
 OBJECTIVE_SCALE = 10.0
 PHASE = "ride"
+# settings.model: the fixed-hip model in either formulation, or the free-hip one (synthetic
+# tracking data); the first is the default
+MODELS = ("ergometer-minimal", "ergometer", "ergometer-free-minimal", "ergometer-free")
+
+
+def check_model(name: str, allowed: tuple[str, ...]) -> None:
+    if name not in allowed:
+        raise ValueError(f"model must be one of {allowed}, not {name!r}")
 
 
 @dataclass
@@ -64,6 +72,7 @@ def build(
     loop_tol: float | None = None,
 ) -> BuiltProblem:
     s = settings
+    check_model(s.model, MODELS)
     model = model or build_model(s.model, s.make_athlete(), s.make_bicycle())
     p_def = model.p_default.copy()
     p_names = list(model.p_names)

@@ -31,7 +31,7 @@ from worker.ocp import OCP, Guess, PhaseGuess
 from worker.sim import build_model
 from worker.sim.multibody import MultibodyModel
 
-from .ergometer_predictive import BuiltProblem, motion_values
+from .ergometer_predictive import BuiltProblem, check_model, motion_values
 from .guess import follow_crank, inverse_dynamics, pose_table, project_guess
 from .phase import PhaseSpec, applied_torque, build_phase
 from .settings import ErgometerTrackingSettings
@@ -40,6 +40,7 @@ PHASE = "ride"
 SIGNALS = ("crank", "crank_torque", "hip", "knee", "ankle")
 OBJECTIVE_SCALE = 1.0
 HIP_REFERENCES = ("trunk", "vertical")
+MODELS = ("ergometer-free-minimal", "ergometer-free")  # settings.model, default first
 # simulated output tracked per signal besides the crank angle, by hip_reference
 TRACKED = {
     "trunk": ("crank_torque", "joint_angle_hip_r", "joint_angle_knee_r", "joint_angle_ankle_r"),
@@ -67,6 +68,7 @@ def build(
     s = settings
     if s.trial is None:
         raise ValueError("ergometer-tracking needs a trial")
+    check_model(s.model, MODELS)
     model = model or build_model(s.model, s.make_athlete(), s.make_bicycle())
     if s.hip_reference not in HIP_REFERENCES:
         raise ValueError(f"hip_reference must be one of {HIP_REFERENCES}, not {s.hip_reference!r}")

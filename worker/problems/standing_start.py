@@ -27,7 +27,7 @@ from worker.sim import build_model
 from worker.sim.multibody import MultibodyModel
 from worker.sim.pose import solve_pose
 
-from .ergometer_predictive import BuiltProblem, motion_values
+from .ergometer_predictive import BuiltProblem, check_model, motion_values
 from .guess import inverse_dynamics, project_guess, rising_cadence
 from .phase import PhaseSpec, build_phase, names
 from .settings import StandingStartSettings
@@ -50,8 +50,7 @@ GATE_MODELS = {"track-minimal": "track-gate-minimal", "track": "track-gate"}
 def build_models(s: StandingStartSettings) -> tuple[MultibodyModel, MultibodyModel]:
     """(pre-launch, launch) models of `s.model`: the minimal-coordinate pair (default) or the
     joint-coordinate pair with pedal-pin constraints."""
-    if s.model not in GATE_MODELS:
-        raise ValueError(f"model must be one of {tuple(GATE_MODELS)}, not {s.model!r}")
+    check_model(s.model, tuple(GATE_MODELS))
     athlete, bike = s.make_athlete(), s.make_bicycle()
     return build_model(GATE_MODELS[s.model], athlete, bike), build_model(s.model, athlete, bike)
 
