@@ -89,7 +89,8 @@ def _cpu() -> float:
 def run(cfg: dict, queue: mp.Queue) -> None:
     t, c = time.perf_counter(), _cpu()
     ocp = chain(cfg["links"])
-    opts = IpoptOptions(jit=cfg.get("jit", False))
+    opts = IpoptOptions()
+    jit = cfg.get("jit", False)
     if cfg.get("continuation"):
         # Mesh continuation: N/4 -> N/2 -> N, each warm-started from the previous solution.
         r, iters = None, []
@@ -101,10 +102,13 @@ def run(cfg: dict, queue: mp.Queue) -> None:
                 map_mode=cfg["map"],
                 options=opts,
                 guess=None if r is None else r.to_guess(),
+                jit=jit,
             )
             iters.append(r.stats["iterations"])
     else:
-        r = solve(ocp, mesh=cfg["N"], scheme=cfg["scheme"], map_mode=cfg["map"], options=opts)
+        r = solve(
+            ocp, mesh=cfg["N"], scheme=cfg["scheme"], map_mode=cfg["map"], options=opts, jit=jit
+        )
         iters = [r.stats["iterations"]]
     wall, cpu = time.perf_counter() - t, _cpu() - c
     st = r.stats
@@ -130,7 +134,7 @@ def main() -> None:
     ap.add_argument("--links", type=int, default=4)
     ap.add_argument("--meshes", type=int, nargs="+", default=[50, 100, 200, 400])
     ap.add_argument("--quick", action="store_true", help="one mesh, serial only")
-    ap.add_argument("--jit", action="store_true", help="also run with generated C (gcc)")
+    ap.add_argument("--jit", action="store_true", help="also run with compiled interval functions")
     a = ap.parse_args()
     meshes = a.meshes[:1] if a.quick else a.meshes
     variants = (

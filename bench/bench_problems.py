@@ -2,7 +2,7 @@
 iterations, objective, mesh, peak RSS, loop error, energy-audit gap and the thesis figures.
 
     OMP_NUM_THREADS=1 .venv/bin/python bench/bench_problems.py [--problem NAME|all]
-        [--mesh N] [--max-meshes K] [--jit] [--out DIR] [--starts N] [--model NAME]
+        [--mesh N] [--max-meshes K] [--no-jit] [--out DIR] [--starts N] [--model NAME]
         [--source DIR] [--threads N]
 
 Problems: ergometer-predictive (5.5 s, Sec. 4.3), standing-start (1 s + 4 s, Sec. 5.2),
@@ -93,7 +93,7 @@ def solver_settings(args, default_mesh: int, default_meshes: int) -> SolverSetti
     return SolverSettings(
         mesh=args.mesh or default_mesh,
         max_meshes=args.max_meshes or default_meshes,
-        jit=args.jit,
+        jit=not args.no_jit,
         warm_mu_init=args.warm_mu,
         threads=args.threads,
     )
@@ -194,7 +194,7 @@ def main() -> None:
     ap.add_argument("--problem", default="all")
     ap.add_argument("--mesh", type=int, default=None)
     ap.add_argument("--max-meshes", type=int, default=None)
-    ap.add_argument("--jit", action="store_true")
+    ap.add_argument("--no-jit", action="store_true", help="CasADi VM instead of compiled C")
     ap.add_argument("--warm-mu", type=float, default=None)
     ap.add_argument("--starts", type=int, default=4)
     ap.add_argument("--model", default=None, help="ergometer predictive model (default: settings)")

@@ -32,6 +32,9 @@ FAST_LEASES = {"JOB_STALE_AFTER_S": "3", "JOB_HEARTBEAT_S": "0.5"}
 IN_CI = os.environ.get("CI", "").lower() in {"1", "true", "yes"}
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
+# Compiled interval functions (worker/ocp/compiled.py) cost seconds of gcc per model; the
+# suite runs the VM except in tests/ocp/test_compiled.py and the marked problem test.
+os.environ.setdefault("STARTLAB_JIT", "0")
 
 
 def _unavailable(what: str, exc: Exception) -> None:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import shutil
+
 import numpy as np
 import pytest
 
@@ -147,4 +149,20 @@ def test_threaded_evaluation_gives_the_same_solve():
     assert two.result.stats["iterations"] == one.result.stats["iterations"]
     assert two.summary["final_crank_angle"] == pytest.approx(
         one.summary["final_crank_angle"], rel=1e-9
+    )
+
+
+def test_compiled_evaluation_gives_the_same_solve(tmp_path, monkeypatch):
+    """The production default compiles the interval functions (SolverSettings.jit; the suite
+    otherwise runs the VM): the cyclist model's generated C gives the same iterates."""
+    if shutil.which("gcc") is None:
+        pytest.skip("no gcc")
+    monkeypatch.setenv("STARTLAB_JIT", "1")
+    monkeypatch.setenv("STARTLAB_JIT_CACHE", str(tmp_path / "jit"))
+    vm = ep.run(short_settings(max_meshes=1, jit=False))
+    c = ep.run(short_settings(max_meshes=1, jit=True))
+    assert list((tmp_path / "jit").glob("*/*.o")), "nothing was compiled"
+    assert c.result.stats["iterations"] == vm.result.stats["iterations"]
+    assert c.summary["final_crank_angle"] == pytest.approx(
+        vm.summary["final_crank_angle"], rel=1e-9
     )

@@ -44,9 +44,6 @@ class IpoptOptions:
     max_cpu_time: float | None = None
     # Use supplied multipliers (same-mesh re-solve); IPOPT needs warm_start_init_point for it.
     warm_start: bool = False
-    # Generate + compile C for the NLP functions (gcc; build +5-10 s, evaluations ~2x faster).
-    jit: bool = False
-    jit_flags: tuple[str, ...] = ("-O1",)
     extra: dict = field(default_factory=dict)
 
     def casadi_options(self) -> dict:
@@ -192,13 +189,6 @@ class IpoptSolver:
         # expand=False: the graph is MX over mapped SX functions; expanding it whole would make
         # memory grow with the mesh (issue 4: 34 MB per node).
         opts = {"print_time": False, "expand": False, **self.options.casadi_options()}
-        if self.options.jit:
-            opts.update(
-                jit=True,
-                compiler="shell",
-                jit_cleanup=True,
-                jit_options={"flags": list(self.options.jit_flags), "verbose": False},
-            )
         self.cb = None
         if callback is not None:
             n_int = sum(lay.n_intervals for lay in tr.layouts)

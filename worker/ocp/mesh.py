@@ -79,6 +79,7 @@ def solve_refined(
     refinement: RefinementSettings | None = None,
     map_mode: str = "serial",
     settings: dict | None = None,
+    jit: bool = False,
 ) -> Result:
     """Solve on `mesh`, then refine with warm starts until `refinement`'s rule holds.
     Returns the last mesh's Result with `convergence` filled in (ConvergenceReport dict)."""
@@ -91,7 +92,7 @@ def solve_refined(
     report = ConvergenceReport(converged=False, reason="max_meshes reached")
     prev: Result | None = None
     result: Result | None = None
-    solver = Solver(ocp, scheme, options, callback, map_mode)
+    solver = Solver(ocp, scheme, options, callback, map_mode, jit=jit)
     for k in range(rs.max_meshes):
         start = guess if prev is None else prev.to_guess()
         result = solver.solve(dict(tau), start, mesh_index=k, settings=settings)

@@ -8,6 +8,7 @@ import time
 import numpy as np
 import pandas as pd
 
+from .compiled import build_directory
 from .diagnostics import assess, point_values
 from .guess import Guess, initial_vector, solution_sampler
 from .interpolation import HERMITE_SIMPSON
@@ -34,9 +35,11 @@ class Solver:
         map_mode: str = "serial",
         n_threads: int = 2,
         n_check: int = 8,
+        jit: bool = False,
     ) -> None:
         self.ocp, self.scheme, self.options, self.callback = ocp, scheme, options, callback
         self.map_mode, self.n_threads, self.n_check = map_mode, n_threads, n_check
+        self.jit = jit
         self._key: tuple | None = None
         self._built: tuple[Transcription, IpoptSolver] | None = None
 
@@ -50,8 +53,13 @@ class Solver:
         if self._key != key or self._built is None:
             self._built = None  # release the previous mesh's NLP before building the next
             t0 = time.perf_counter()
-            tr = Transcription(self.ocp, mesh, self.scheme, self.map_mode, self.n_threads)
-            ip = IpoptSolver(tr, self.options, self.callback, mesh_index, time.perf_counter() - t0)
+            with build_directory(self.jit):
+                tr = Transcription(
+                    self.ocp, mesh, self.scheme, self.map_mode, self.n_threads, jit=self.jit
+                )
+                ip = IpoptSolver(
+                    tr, self.options, self.callback, mesh_index, time.perf_counter() - t0
+                )
             self._key, self._built = key, (tr, ip)
         tr, ip = self._built
         if ip.cb is not None:
@@ -82,10 +90,12 @@ def solve(
     mesh_index: int = 0,
     n_check: int = 8,
     settings: dict | None = None,
+    jit: bool = False,
 ) -> Result:
     """Solve `ocp` on `mesh` (intervals per phase, or breakpoints in [0, 1]) and return a
-    `Result` whose `accuracy` holds the fine-sampled (n_check points per interval) maxima."""
-    s = Solver(ocp, scheme, options, callback, map_mode, n_threads, n_check)
+    `Result` whose `accuracy` holds the fine-sampled (n_check points per interval) maxima.
+    jit: compiled interval functions (`compiled.py`)."""
+    s = Solver(ocp, scheme, options, callback, map_mode, n_threads, n_check, jit)
     return s.solve(mesh, guess, mesh_index, settings)
 
 

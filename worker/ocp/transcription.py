@@ -33,6 +33,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from .compiled import derivative_options
 from .interpolation import HERMITE_SIMPSON, TRAPEZOIDAL
 from .problem import OCP, Phase
 
@@ -74,7 +75,8 @@ class Transcription:
     """The NLP {x, f, g} with bounds for one OCP, scheme and mesh.
 
     mesh: per phase, an int (uniform) or an array of breakpoints in [0, 1]; a single value
-    applies to all phases. map_mode: "serial" or "thread" (with `n_threads`).
+    applies to all phases. map_mode: "serial" or "thread" (with `n_threads`). jit: compile
+    the interval functions and their derivatives to C (cached on disk, `compiled.py`).
     """
 
     def __init__(
@@ -84,10 +86,12 @@ class Transcription:
         scheme: str = HERMITE_SIMPSON,
         map_mode: str = "serial",
         n_threads: int = 2,
+        jit: bool = False,
     ) -> None:
         if scheme not in SCHEMES:
             raise ValueError(f"scheme must be one of {SCHEMES}")
         self.ocp, self.scheme, self.map_mode, self.n_threads = ocp, scheme, map_mode, n_threads
+        self.jit = jit
         self.layouts: list[PhaseLayout] = []
         blocks: list[ca.MX] = []
         lbw: list[np.ndarray] = []
@@ -204,7 +208,8 @@ class Transcription:
             names,
             ["defect", "cons", "J"],
         )
-        return F.expand()  # no-op for SX, but guarantees SX if point functions were MX
+        # expand: SX even if point functions were MX; options: derivative strategy + C code
+        return F.expand(F.name(), derivative_options(self.jit))
 
     def _end_function(self, lay: PhaseLayout) -> ca.Function:
         ph = lay.phase

@@ -133,7 +133,6 @@ def solve_continuation(
             constr_viol_tol=solver.constr_viol_tol,
             max_iter=solver.max_iter,
             max_cpu_time=solver.max_cpu_time,
-            jit=solver.jit,
             mu_init=solver.warm_mu_init if k > 0 else None,
             extra=dict(solver.ipopt_extra),
         )
@@ -159,6 +158,7 @@ def solve_continuation(
             mesh_index=k,
             map_mode="thread" if solver.threads > 1 else "serial",
             n_threads=solver.threads,
+            jit=solver.jit,
         )
         st = result.stats
         lerr = loop_error(result, built.specs)

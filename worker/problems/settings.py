@@ -84,7 +84,10 @@ class SolverSettings(_JsonMixin):
     constr_viol_tol: float = 1e-6
     max_iter: int = 1000
     max_cpu_time: float | None = None
-    jit: bool = False  # engine option: generate + compile C for the NLP functions (gcc)
+    # compile the interval functions and their derivatives to C (gcc, cached on disk across
+    # meshes and runs; worker/ocp/compiled.py). 5.5 s ergometer, 50 -> 100 -> 200 intervals:
+    # 110 -> 53 s. Off (or no C compiler, or STARTLAB_JIT=0): CasADi's VM.
+    jit: bool = True
     # IPOPT mu_init on warm-started meshes (None: default). IPOPT reads mu_init only with
     # mu_strategy "monotone" (ipopt_extra); with the default adaptive strategy it changes
     # nothing (measured: identical iterations). Measured on the 5.5 s ergometer, 100 -> 200
