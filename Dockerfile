@@ -4,10 +4,13 @@ FROM python:3.11-slim
 ENV PYTHONUNBUFFERED=1 \
     PIP_NO_CACHE_DIR=1 \
     OMP_NUM_THREADS=1 \
-    DATA_DIR=/data
+    DATA_DIR=/data \
+    STARTLAB_JIT_CACHE=/data/jit-cache
 
+# gcc + libc headers: the solver compiles its interval functions to C (worker/ocp/compiled.py;
+# objects cached on the data volume); without them it falls back to CasADi's slower VM.
 RUN apt-get update \
-    && apt-get install -y --no-install-recommends libgomp1 \
+    && apt-get install -y --no-install-recommends libgomp1 gcc libc6-dev \
     && rm -rf /var/lib/apt/lists/*
 
 WORKDIR /app

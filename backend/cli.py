@@ -252,13 +252,14 @@ def solve(
         task = bar.add_task(problem, total=100, info="building")
 
         def progress(info: dict) -> None:
-            bar.update(
-                task,
-                completed=float(info.get("percent") or 0.0),
-                info=f"mesh {info.get('mesh_step', 0)}  it {info.get('iteration', 0)}  "
+            text = (
+                f"mesh {info.get('mesh_step', 0)}  building ({info.get('n_intervals')} intervals)"
+                if info.get("stage") == "building"
+                else f"mesh {info.get('mesh_step', 0)}  it {info.get('iteration', 0)}  "
                 f"J {info.get('objective', float('nan')):.5g}  "
-                f"inf {info.get('inf_pr', float('nan')):.1e}",
+                f"inf {info.get('inf_pr', float('nan')):.1e}"
             )
+            bar.update(task, completed=float(info.get("percent") or 0.0), info=text)
 
         try:
             summary = solve_command(problem, athlete, trial, mesh, out, progress)

@@ -48,7 +48,13 @@ def progress_printer(label: str):
     t0 = time.perf_counter()
 
     def cb(d: dict) -> None:
-        if d["iteration"] % 50 == 0:
+        if d.get("stage") == "building":
+            print(
+                f"  [{label}] mesh {d['mesh_step']} ({d['n_intervals']} int) building"
+                f" t {time.perf_counter() - t0:.0f}s",
+                flush=True,
+            )
+        elif d["iteration"] % 50 == 0:
             print(
                 f"  [{label}] mesh {d['mesh_step']} ({d['n_intervals']} int) it {d['iteration']:4d}"
                 f" obj {d['objective']:.5g} inf_pr {d['inf_pr']:.2e}"

@@ -67,4 +67,6 @@ def test_dockerfile_installs_the_package_and_ships_what_the_code_loads():
     for path in ("backend", "worker", "migrations", "frontend", "alembic.ini", "pyproject.toml"):
         assert re.search(rf"^COPY .*\b{re.escape(path)}\b", text, re.M), path
     assert "pip install" in text
+    # the solver's compiled interval functions need a C compiler in the worker image
+    assert re.search(r"apt-get install [^\n]*\bgcc\b[^\n]*\blibc6-dev\b", text)
     assert 'CMD ["startlab", "serve"' in text

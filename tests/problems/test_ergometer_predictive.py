@@ -132,13 +132,16 @@ def test_cancel_stops_the_solve(tmp_path):
 
     def progress(info):
         seen.append(info)
-        if info["iteration"] >= 3:
+        if info.get("iteration", 0) >= 3:
             raise Cancelled
 
     with pytest.raises(Cancelled):
         run_problem("ergometer-predictive", short_settings().to_dict(), progress, tmp_path)
     assert 3 <= seen[-1]["iteration"] <= 4
-    assert set(seen[0]) >= {"iteration", "objective", "inf_pr", "mesh_step", "percent"}
+    # NLP construction (which may compile C) is announced before the first iteration
+    assert seen[0]["stage"] == "building" and seen[0]["mesh_step"] == 0
+    assert seen[0]["n_intervals"] == 15 and seen[0]["percent"] == 0.0
+    assert set(seen[1]) >= {"iteration", "objective", "inf_pr", "mesh_step", "percent"}
     assert not (tmp_path / "problem.json").exists()
 
 

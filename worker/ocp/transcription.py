@@ -18,7 +18,8 @@ is then an MX graph of a handful of nodes whatever the mesh size, so build time 
 not grow with N beyond the variable vectors, and derivatives (including the exact Hessian of
 the Lagrangian) are mapped SX functions too. Shared nodes evaluate f twice (once per adjacent
 interval); in the implicit-dynamics formulation f is trivial (qd, qdd, u) and the expensive
-residual g is evaluated once per point.
+residual g is evaluated once per point. Derivatives of the interval function come from its
+sparse symbolic Jacobians, optionally compiled to C (`compiled.py`, `jit`).
 
 Scaling: the NLP works with scaled variables w~ = w / s (purely multiplicative, s from the
 bounds, see `problem.scale_array`), durations by their initial value, defects by the state

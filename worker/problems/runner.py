@@ -147,6 +147,16 @@ def solve_continuation(
         cb = _progress_adapter(progress, n_meshes, solver.max_iter)
         g = (guess or built.guess) if prev is None else prev.to_guess()
         mesh = mesh_of(n) if mesh_of is not None else n
+        if progress is not None:  # NLP construction; the first one may compile C for a minute
+            n_int = sum(_n_int(mesh, ph.name) for ph in built.ocp.phases)
+            progress(
+                {
+                    "stage": "building",
+                    "mesh_step": k,
+                    "n_intervals": n_int,
+                    "percent": 100.0 * k / n_meshes,
+                }
+            )
         result = solve(
             built.ocp,
             mesh,
