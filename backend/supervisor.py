@@ -26,6 +26,7 @@ from backend.db.migrate import upgrade
 from backend.demo import read_demo_credentials, seed_demo_if_empty
 from backend.embedded_redis import redis_command, wait_until_ready
 from backend.settings import Settings
+from worker.proc import pid_alive as _pid_alive
 
 PR_SET_PDEATHSIG = 1
 
@@ -37,16 +38,6 @@ def _die_with_parent() -> None:  # runs in the child between fork and exec
 
 class StartupError(RuntimeError):
     """`startlab up` cannot start; the message says what to do."""
-
-
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 def _port_free(host: str, port: int) -> bool:

@@ -35,6 +35,8 @@ import threading
 from collections.abc import Iterator
 from pathlib import Path
 
+from worker.proc import pid_alive
+
 log = logging.getLogger(__name__)
 
 CACHE_ENV = "STARTLAB_JIT_CACHE"
@@ -109,20 +111,10 @@ def _prune(objects: Path, keep: int = MAX_CACHED_OBJECTS) -> None:
         old.unlink(missing_ok=True)
 
 
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
 def _remove_dead_scratch(scratch_root: Path) -> None:
     """Scratch directories of processes that died mid-compile (crash, SIGKILL)."""
     for d in scratch_root.glob("*"):
-        if d.is_dir() and d.name.isdigit() and not _pid_alive(int(d.name)):
+        if d.is_dir() and d.name.isdigit() and not pid_alive(int(d.name)):
             shutil.rmtree(d, ignore_errors=True)
 
 

@@ -86,7 +86,8 @@ class SolverSettings(_JsonMixin):
     max_cpu_time: float | None = None
     # compile the interval functions and their derivatives to C (gcc, cached on disk across
     # meshes and runs; worker/ocp/compiled.py). 5.5 s ergometer, 50 -> 100 -> 200 intervals:
-    # 110 -> 53 s. Off (or no C compiler, or STARTLAB_JIT=0): CasADi's VM.
+    # VM 110 s -> 51 s (cached objects; 55 s with gcc). Off (or no C compiler, or
+    # STARTLAB_JIT=0): CasADi's VM.
     jit: bool = True
     # IPOPT mu_init on warm-started meshes (None: default). IPOPT reads mu_init only with
     # mu_strategy "monotone" (ipopt_extra); with the default adaptive strategy it changes
