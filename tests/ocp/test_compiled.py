@@ -37,7 +37,8 @@ def jit_cache(tmp_path, monkeypatch) -> Path:
 def _compilations(root: Path) -> int:
     log = root / "cc.log"
     lines = log.read_text().splitlines() if log.exists() else []
-    return sum(" -c " in f" {line} " for line in lines)  # not the --version probe
+    # generated sources only: not the --version query nor the toolchain probe
+    return sum(" -c " in f" {line} " and "probe.c" not in line for line in lines)
 
 
 def test_compiled_solve_matches_vm_and_reuses_cached_objects(jit_cache, tmp_path, monkeypatch):
@@ -97,6 +98,30 @@ def test_switch_off_and_no_compiler_fall_back_to_the_vm(jit_cache, monkeypatch, 
     assert opts["enable_forward"] is False  # the derivative strategy is kept either way
     assert solve(pr.brachistochrone(), mesh=15, jit=True).success
     assert _compilations(jit_cache) == 0
+
+
+def test_a_compiler_that_cannot_build_c_means_the_vm_not_a_failed_solve(
+    jit_cache, monkeypatch, caplog
+):
+    """E.g. gcc without the libc headers: found by a probe before any NLP is built."""
+    broken = jit_cache / "broken-cc"
+    broken.write_text('#!/bin/sh\necho "fatal error: math.h: No such file" >&2\nexit 1\n')
+    broken.chmod(broken.stat().st_mode | stat.S_IEXEC)
+    monkeypatch.setenv("CC", str(broken))
+    with caplog.at_level("WARNING"):
+        r = solve(pr.brachistochrone(), mesh=15, jit=True)
+    assert r.success
+    assert "cannot compile C" in caplog.text and "math.h" in caplog.text
+    assert caplog.text.count("unavailable") == 1  # once per process, not per function
+
+
+def test_an_unusable_cache_directory_means_the_vm(jit_cache, monkeypatch, caplog):
+    blocker = jit_cache / "not-a-directory"
+    blocker.write_text("")
+    monkeypatch.setenv(compiled.CACHE_ENV, str(blocker / "jit"))
+    with caplog.at_level("WARNING"):
+        assert solve(pr.brachistochrone(), mesh=15, jit=True).success
+    assert "not usable" in caplog.text and _compilations(jit_cache) == 0
 
 
 def test_scratch_of_a_dead_process_is_removed(jit_cache):

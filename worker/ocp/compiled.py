@@ -118,32 +118,75 @@ def _remove_dead_scratch(scratch_root: Path) -> None:
             shutil.rmtree(d, ignore_errors=True)
 
 
-_prepared: dict[tuple, tuple[Path, Path]] = {}
+PROBE = (
+    "#include <math.h>\n#include <string.h>\ndouble startlab_probe(double x) { return sin(x); }\n"
+)
+
+
+def _toolchain_error(cc: str, scratch: Path) -> str | None:
+    """Compile a file with the headers CasADi's generated code includes; None if it works
+    (e.g. gcc without libc6-dev fails here, not in the middle of an NLP build)."""
+    src, obj = scratch / "probe.c", scratch / "probe.o"
+    src.write_text(PROBE)
+    try:
+        r = subprocess.run(
+            [cc, "-fPIC", "-c", str(src), "-o", str(obj)],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+    except (OSError, subprocess.SubprocessError) as exc:
+        return f"{cc} cannot run ({exc})"
+    finally:
+        src.unlink(missing_ok=True)
+        obj.unlink(missing_ok=True)
+    return None if r.returncode == 0 else f"{cc} cannot compile C: {r.stderr.strip()[:300]}"
+
+
+# per (cache root, compiler, flags, pid): (wrapper script, scratch directory) or the reason
+# compiled code is unavailable (kept, so the check and its warning happen once per process)
+_prepared: dict[tuple, tuple[Path, Path] | str] = {}
+
+
+def _prepare(cc: str, root: Path, flags: tuple[str, ...]) -> tuple[Path, Path] | str:
+    if shutil.which("sha256sum") is None:
+        return "sha256sum (coreutils) not found for the object cache"
+    tag = hashlib.sha256(f"{cc}\n{_compiler_id(cc)}\n{' '.join(flags)}".encode()).hexdigest()
+    objects = root / tag[:16]
+    try:
+        objects.mkdir(parents=True, exist_ok=True)
+        _remove_dead_scratch(root / "scratch")
+        scratch = root / "scratch" / str(os.getpid())
+        scratch.mkdir(parents=True, exist_ok=True)
+        script = root / f"cc-{tag[:16]}.sh"
+        text = WRAPPER.replace("{objects}", str(objects)).replace("{cc}", cc)
+        if not script.exists() or script.read_text() != text:
+            _write_atomic(script, text)
+        _prune(objects)
+    except OSError as exc:
+        return f"JIT cache {root} not usable ({exc}); set {CACHE_ENV}"
+    error = _toolchain_error(cc, scratch)
+    return error if error is not None else (script, scratch)
 
 
 def prepare_cache(flags: tuple[str, ...] = DEFAULT_FLAGS) -> tuple[Path, Path] | None:
-    """(wrapper script, this process's scratch directory) for `flags`, or None without a C
-    compiler."""
+    """(wrapper script, this process's scratch directory) for `flags`, or None when compiled
+    code is unavailable (no C compiler, a compiler that cannot build C, an unusable cache
+    directory); the reason is logged once per process."""
     cc = find_compiler()
-    if cc is None:
-        return None
     root = cache_dir()
     key = (str(root), cc, flags, os.getpid())
-    if key in _prepared and _prepared[key][0].exists() and _prepared[key][1].exists():
-        return _prepared[key]
-    tag = hashlib.sha256(f"{cc}\n{_compiler_id(cc)}\n{' '.join(flags)}".encode()).hexdigest()
-    objects = root / tag[:16]
-    objects.mkdir(parents=True, exist_ok=True)
-    _remove_dead_scratch(root / "scratch")
-    scratch = root / "scratch" / str(os.getpid())
-    scratch.mkdir(parents=True, exist_ok=True)
-    script = root / f"cc-{tag[:16]}.sh"
-    text = WRAPPER.replace("{objects}", str(objects)).replace("{cc}", cc)
-    if not script.exists() or script.read_text() != text:
-        _write_atomic(script, text)
-    _prune(objects)
-    _prepared[key] = (script, scratch)
-    return _prepared[key]
+    got = _prepared.get(key)
+    if isinstance(got, tuple) and got[0].exists() and got[1].exists():
+        return got
+    if isinstance(got, str):
+        return None
+    got = "no C compiler found (CC, gcc, cc)" if cc is None else _prepare(cc, root, flags)
+    _prepared[key] = got
+    if isinstance(got, str):
+        log.warning("compiled interval functions unavailable, using CasADi's VM: %s", got)
+        return None
+    return got
 
 
 _cwd_lock = threading.Lock()
@@ -179,9 +222,7 @@ def derivative_options(jit: bool, flags: tuple[str, ...] = DEFAULT_FLAGS) -> dic
     level: dict = {"enable_forward": False}
     if jit and jit_enabled():
         prepared = prepare_cache(flags)
-        if prepared is None:
-            log.warning("no C compiler found (CC, gcc, cc): interval functions stay in the VM")
-        else:
+        if prepared is not None:
             script, scratch = prepared
             level.update(
                 jit=True,
