@@ -84,6 +84,8 @@ def report(label: str, pr, wall: float) -> None:
             f"solve {m['t_solve']:.1f} s, audit positive gap {m['audit_positive_gap']:.1f} J"
             f" (flagged {m['audit_flagged']})"
         )
+        if m.get("guard"):
+            print(f"      guard: {m['guard']}")
     print(f"  peak RSS {me:.0f} MB (children, e.g. jit compiler: {kids:.0f} MB)")
     print(f"  max loop-constraint error (fine sampling) {s['max_loop_error']:.3e} m")
     print(

@@ -47,6 +47,11 @@ class SolverSettingsIn(BaseModel):
     n_audit: int | None = Field(None, ge=2, le=100)
     ipopt_extra: dict[str, Any] | None = Field(None, description="any other ipopt.* option")
     threads: int | None = Field(None, ge=1, le=16, description="function-evaluation threads")
+    guard_inf_du: float | None = Field(
+        None, gt=0, description="dual infeasibility that, sustained, triggers the mu_max retry"
+    )
+    guard_iterations: int | None = Field(None, ge=1, le=10_000)
+    guard_mu_max: float | None = Field(None, gt=0)
 
 
 # Top-level fields of the worker's settings dataclasses (besides `solver`), by kind.

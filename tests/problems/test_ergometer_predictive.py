@@ -169,3 +169,31 @@ def test_compiled_evaluation_gives_the_same_solve(tmp_path, monkeypatch):
     assert c.summary["final_crank_angle"] == pytest.approx(
         vm.summary["final_crank_angle"], rel=1e-9
     )
+
+
+def test_dual_blowup_guard_trips_only_on_a_sustained_run():
+    from worker.ocp import IterationInfo
+    from worker.problems.runner import DualBlowupGuard
+
+    g = DualBlowupGuard(1e8, 3)
+
+    def it(k, du):
+        return IterationInfo(k, 0.0, 1.0, du, 0, 10)
+
+    assert all(g(it(k, du)) for k, du in enumerate([1e9, 1e9, 1e3, 1e9, 1e9]))
+    assert g.tripped_at is None
+    assert g(it(5, 1e9)) is False and g.tripped_at == 5
+
+
+def test_a_tripped_guard_re_solves_the_mesh_with_bounded_mu():
+    """guard_inf_du tiny: the guard stops the first attempt at once; the mesh is re-solved
+    from the same start with ipopt mu_max and the record says so."""
+    pr = ep.run(short_settings(max_meshes=1, guard_inf_du=1e-300, guard_iterations=1))
+    rec = pr.convergence["meshes"][0]
+    assert rec["guard"] is not None and "mu_max 1" in rec["guard"]
+    assert pr.result.stats["success"] and not pr.result.stats["cancelled"]
+    plain = ep.run(short_settings(max_meshes=1))
+    assert plain.convergence["meshes"][0]["guard"] is None
+    assert pr.summary["final_crank_angle"] == pytest.approx(
+        plain.summary["final_crank_angle"], rel=0.05
+    )

@@ -17,7 +17,7 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -112,6 +112,34 @@ def _progress_adapter(progress: ProgressFn | None, n_meshes: int, max_iter: int)
     return cb
 
 
+class DualBlowupGuard:
+    """Iteration callback part: False (stop) once the dual infeasibility has stayed above
+    `threshold` for `patience` consecutive iterations (SolverSettings.guard_inf_du)."""
+
+    def __init__(self, threshold: float, patience: int) -> None:
+        self.threshold, self.patience = threshold, patience
+        self.run, self.tripped_at = 0, None
+
+    def __call__(self, info: IterationInfo) -> bool:
+        self.run = self.run + 1 if info.inf_du > self.threshold else 0
+        if self.run >= self.patience:
+            self.tripped_at = info.iteration
+            return False
+        return True
+
+
+def _with_guard(cb, guard: DualBlowupGuard | None):
+    if guard is None:
+        return cb
+
+    def both(info: IterationInfo):
+        if not guard(info):
+            return False
+        return cb(info) if cb is not None else None
+
+    return both
+
+
 def solve_continuation(
     build: Callable[[float], object],
     solver,
@@ -157,19 +185,30 @@ def solve_continuation(
                     "percent": 100.0 * k / n_meshes,
                 }
             )
-        result = solve(
-            built.ocp,
-            mesh,
-            solver.scheme,
-            g,
-            opts,
-            cb,
-            settings=settings,
-            mesh_index=k,
-            map_mode="thread" if solver.threads > 1 else "serial",
-            n_threads=solver.threads,
-            jit=solver.jit,
+        guard = (
+            DualBlowupGuard(solver.guard_inf_du, solver.guard_iterations)
+            if solver.guard_inf_du is not None
+            else None
         )
+
+        common = {
+            "settings": settings,
+            "mesh_index": k,
+            "map_mode": "thread" if solver.threads > 1 else "serial",
+            "n_threads": solver.threads,
+            "jit": solver.jit,
+        }
+        result = solve(built.ocp, mesh, solver.scheme, g, opts, _with_guard(cb, guard), **common)
+        guard_note, t_lost = None, 0.0
+        if guard is not None and guard.tripped_at is not None:
+            guard_note = (
+                f"dual infeasibility > {solver.guard_inf_du:g} for {solver.guard_iterations} "
+                f"iterations (stopped at iteration {guard.tripped_at}); re-solved with mu_max "
+                f"{solver.guard_mu_max:g}"
+            )
+            t_lost = result.stats["t_build"] + result.stats["t_solve"]
+            retry = replace(opts, extra={**opts.extra, "mu_max": solver.guard_mu_max})
+            result = solve(built.ocp, mesh, solver.scheme, g, retry, cb, **common)
         st = result.stats
         lerr = loop_error(result, built.specs)
         aud = energy_audit(result, built.specs, solver.audit_rtol, solver.n_audit)
@@ -192,7 +231,8 @@ def solve_continuation(
                 "audit_positive_gap": aud["positive_gap"],
                 "audit_flagged": aud["flagged"],
                 "t_build": st["t_build"] + t_model,
-                "t_solve": st["t_solve"],
+                "t_solve": st["t_solve"] + t_lost,  # a guarded mesh: both attempts
+                "guard": guard_note,
             }
         )
         if st["cancelled"]:

@@ -102,6 +102,19 @@ class SolverSettings(_JsonMixin):
     threads: int = 1
     audit_rtol: float = 0.01
     n_audit: int = 10  # fine samples per interval for the audit
+    # Guard against a cold-start pathology of IPOPT's adaptive barrier on these problems: the
+    # multipliers blow up (dual infeasibility ~1e9, mu rising to ~3e3, Hessian regularisation
+    # ~1e6, MUMPS reallocating, ~1.7 s per iteration). Measured: ergometer, 100 intervals from
+    # the default guess, 951 s. When the dual infeasibility stays above guard_inf_du for
+    # guard_iterations consecutive iterations, the mesh is re-solved from the same start with
+    # ipopt mu_max = guard_mu_max (that case: 447 iterations, 34 s, 80.23 rad). Not applied
+    # from the start: it changes the iteration path of healthy solves (the default ergometer
+    # sequence then ended 0.13 % apart between 100 and 200 intervals, not converged).
+    # Thresholds: healthy ergometer solves peaked at 2.6e7 (longest run above 1e6: 21 iterations),
+    # the pathological one stayed above 1e8 from iteration 25 on. guard_inf_du None: no guard.
+    guard_inf_du: float | None = 1e8
+    guard_iterations: int = 20
+    guard_mu_max: float = 1.0
 
 
 @dataclass
