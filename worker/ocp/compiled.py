@@ -10,9 +10,10 @@ Derivative strategy (measured on the 5.5 s ergometer predictive, 200 HS interval
 figures in the README): with CasADi's default, the NLP Jacobian and Hessian come from
 forward-mode sweeps with one code copy per direction (~60 colours); with `enable_forward`
 off they come from the symbolic sparse Jacobian of the interval function and of its adjoint
-(`jac_<f>`, `jac_adj1_<f>`), which is smaller code: VM evaluation Jacobian 44 -> 26 ms,
-Hessian 87 -> 67 ms; compiled 16 / 17 ms. Compiling the whole NLP instead (nlpsol jit) took
-51 s of gcc per mesh (the forward-mode code is ~60x the size) for 12 / 11 ms.
+(`jac_<f>`, `jac_adj1_<f>`), which is smaller code: VM evaluation Jacobian 42 -> 25 ms,
+Hessian 88 -> 66 ms; compiled 10 / 12 ms (bench/bench_derivatives.py, idle VM). Compiling the
+whole NLP instead (nlpsol jit) took 51 s of gcc per mesh (the forward-mode code is ~60x the
+size) for 12 / 11 ms.
 
 Cache: CasADi's shell compiler calls ``<compiler> <flags> -c <src>.c -o <obj>.o``; the
 compiler given to it is a small wrapper script that keys the object on the SHA-256 of the
