@@ -12,6 +12,8 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, create_model
 
+from worker.problems.contract.ipopt import IpoptNumericOptions
+
 
 class NlpDemoSettings(BaseModel):
     """The chained Rosenbrock NLP solved by IPOPT: an end-to-end check of the job pipeline.
@@ -45,7 +47,9 @@ class SolverSettingsIn(BaseModel):
     warm_mu_init: float | None = Field(None, gt=0)
     audit_rtol: float | None = Field(None, gt=0)
     n_audit: int | None = Field(None, ge=2, le=100)
-    ipopt_extra: dict[str, Any] | None = Field(None, description="any other ipopt.* option")
+    ipopt_extra: IpoptNumericOptions | None = Field(
+        None, description="numerical IPOPT options (an allow-list with IPOPT's ranges)"
+    )
     threads: int | None = Field(None, ge=1, le=16, description="function-evaluation threads")
     guard_inf_du: float | None = Field(
         None, gt=0, description="dual infeasibility that, sustained, triggers the mu_max retry"

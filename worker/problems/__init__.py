@@ -10,24 +10,28 @@ Problems ("kind"): "ergometer-predictive" (Sec. 4.3.2), "ergometer-tracking" (Se
 summary) saved as Parquet + JSON.
 """
 
-from .entry import KINDS, run_problem, settings_for, solve_command
-from .runner import Cancelled, ProblemResult
-from .settings import (
-    ErgometerPredictiveSettings,
-    ErgometerTrackingSettings,
-    SolverSettings,
-    StandingStartSettings,
-)
+from importlib import import_module
+from typing import Any
 
-__all__ = [
-    "KINDS",
-    "Cancelled",
-    "ErgometerPredictiveSettings",
-    "ErgometerTrackingSettings",
-    "ProblemResult",
-    "SolverSettings",
-    "StandingStartSettings",
-    "run_problem",
-    "settings_for",
-    "solve_command",
-]
+# Imported on first use, so `worker.problems.contract` (CasADi-free) can be imported by the
+# API without loading the problems, the engine and CasADi.
+_EXPORTS = {
+    "KINDS": ".entry",
+    "run_problem": ".entry",
+    "settings_for": ".entry",
+    "solve_command": ".entry",
+    "Cancelled": ".runner",
+    "ProblemResult": ".runner",
+    "ErgometerPredictiveSettings": ".settings",
+    "ErgometerTrackingSettings": ".settings",
+    "SolverSettings": ".settings",
+    "StandingStartSettings": ".settings",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _EXPORTS:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(import_module(_EXPORTS[name], __name__), name)

@@ -16,6 +16,7 @@ from typing import Any
 from worker.sim import Athlete, Bicycle
 from worker.sim.tyre import TyreParams
 
+from .contract.ipopt import ipopt_options
 from .phase import BAUMGARTE_ALPHA, LOOP_TOL
 
 
@@ -95,7 +96,9 @@ class SolverSettings(_JsonMixin):
     # intervals: default 348 it, 79.43 rad; monotone mu 1e-4 + bound_push 1e-6 407 it, 79.33;
     # adaptive + bound_push 1e-6 259 it but 79.31 rad; monotone 1e-3 1057 it.
     warm_mu_init: float | None = None
-    ipopt_extra: dict = field(default_factory=dict)  # any other ipopt.* option
+    # numerical IPOPT options from the allow-list of contract/ipopt.py (nothing that names a
+    # file, a library or a plug-in reaches IPOPT from a job)
+    ipopt_extra: dict = field(default_factory=dict)
     # threads evaluating the per-interval functions (CasADi map "thread"); IPOPT/MUMPS stay
     # serial. Measured, 5.5 s ergometer, 50 intervals, idle 2-core VM: 1 thread 11.3 s,
     # 2 threads 8.8 s, same iterations. Default 1: job workers already run in parallel.
@@ -115,6 +118,9 @@ class SolverSettings(_JsonMixin):
     guard_inf_du: float | None = 1e8
     guard_iterations: int = 20
     guard_mu_max: float = 1.0
+
+    def __post_init__(self) -> None:
+        self.ipopt_extra = ipopt_options(self.ipopt_extra)
 
 
 @dataclass
