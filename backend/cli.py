@@ -43,7 +43,7 @@ def up(
     port: Annotated[int, typer.Option(help="HTTP port")] = 8000,
 ) -> None:
     """Start StartLab: migrate, embedded Redis (default), one worker, the web server."""
-    from backend.supervisor import Supervisor
+    from backend.embedded.supervisor import Supervisor
 
     raise typer.Exit(Supervisor(_settings(), host=host, port=port).run())
 
@@ -56,7 +56,7 @@ def serve(
     """Run only the web server (deployments that run workers and Redis separately)."""
     import uvicorn
 
-    from backend.api.app import create_app
+    from backend.app import create_app
     from backend.db.migrate import SchemaOutdated
 
     try:

@@ -40,10 +40,10 @@ FILES = {
 
 def ingest_and_sync(folder: Path):
     from backend.ingest import read_recording
-    from backend.ingest.session import synchronise_session
+    from backend.ingest.synchronise import synchronise_recordings
 
     recs = {k: read_recording(folder / f) for k, f in FILES.items()}
-    sync = synchronise_session(
+    sync = synchronise_recordings(
         recs,
         "crank_imu_acc",
         same_clock={
@@ -71,7 +71,7 @@ def peak_rss_mb() -> float:
 
 def child(folder: Path, trace: bool) -> None:
     t_imp = time.perf_counter()
-    import backend.ingest.session  # noqa: F401  (a server has these loaded already)
+    import backend.ingest.synchronise  # noqa: F401  (a server has these loaded already)
     from backend.ingest.registry import readers
 
     readers()

@@ -21,11 +21,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from fastapi.testclient import TestClient  # noqa: E402
 
-from backend.api.app import create_app  # noqa: E402
+from backend.app import create_app
 from backend.auth.users import create_user, get_or_create_team  # noqa: E402
 from backend.db.engine import session_scope  # noqa: E402
 from backend.db.migrate import upgrade  # noqa: E402
-from backend.embedded_redis import redis_command, wait_until_ready  # noqa: E402
+from backend.embedded.redis import redis_command, wait_until_ready
 from tests.conftest import (  # noqa: E402
     PG_ADMIN_URL,
     TEST_REDIS_URL,

@@ -97,7 +97,7 @@ def deployment(
 ) -> Iterator[Settings]:
     """A migrated database + a running broker, on one of the two backends."""
     from backend.db.migrate import upgrade
-    from backend.embedded_redis import redis_command, wait_until_ready
+    from backend.embedded.redis import redis_command, wait_until_ready
 
     queue = f"test-{uuid.uuid4().hex[:8]}"
     data_dir = tmp_path_factory.mktemp(f"data-{request.param}")
@@ -144,7 +144,7 @@ def deployment(
 
 
 def wait_for_worker(settings: Settings, proc: subprocess.Popen, timeout: float = 60) -> None:
-    from backend.api.routers.health import worker_name_prefix
+    from backend.health.router import worker_name_prefix
     from backend.taskqueue import make_celery
 
     app = make_celery(settings)
@@ -217,7 +217,7 @@ def worker(
 
 @pytest.fixture(scope="session")
 def app(deployment: Settings):  # noqa: ANN201
-    from backend.api.app import create_app
+    from backend.app import create_app
 
     return create_app(deployment)
 

@@ -11,7 +11,7 @@ from tests.conftest import REPO
 def test_api_process_never_imports_casadi():
     code = (
         "import sys\n"
-        "from backend.api.app import create_app\n"
+        "from backend.app import create_app\n"
         "from tests.conftest import make_settings\n"
         "import tempfile\n"
         "create_app(make_settings(DATA_DIR=tempfile.mkdtemp()))\n"

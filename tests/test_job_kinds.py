@@ -6,8 +6,8 @@ from dataclasses import fields
 
 import pytest
 
+from backend.athletes.service import SEGMENTS, athlete_settings
 from backend.db.models import Athlete, Sex
-from backend.jobs.athlete import SEGMENTS, athlete_settings
 from backend.jobs.kinds import PROBLEM_FIELDS, SolverSettingsIn
 
 
@@ -109,8 +109,8 @@ def test_athlete_id_fills_the_problem_athlete(client, coach):
 def test_openapi_job_examples_are_valid_submissions():
     """The examples a scientist copies from /docs must pass the same validation as a real
     submission (kind known, settings accepted by the kind's schema)."""
-    from backend.api.schemas import JobIn
     from backend.jobs.kinds import clean_settings
+    from backend.jobs.schemas import JobIn
     from backend.jobs.sweep import SweepSettings
 
     examples = JobIn.model_json_schema()["examples"]

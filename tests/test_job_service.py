@@ -43,7 +43,7 @@ def result_rows(settings, job_id: int) -> int:  # noqa: ANN001
 
 def test_queued_job_cancels_at_once_and_finished_job_cannot(client, coach, deployment):
     from backend.db.models import Job, JobStatus
-    from backend.jobs.service import create_job
+    from backend.jobs.lifecycle import create as create_job
 
     with session_scope(deployment.effective_database_url) as db:  # queued, never sent
         job = create_job(db, team_id=coach.team_id, user_id=None, kind="nlp-demo", settings={})
@@ -109,7 +109,7 @@ def isolated(deployment):  # noqa: ANN001, ANN201
 
     from fastapi.testclient import TestClient
 
-    from backend.api.app import create_app
+    from backend.app import create_app
 
     settings = deployment.model_copy(update={"queue": f"iso-{uuid.uuid4().hex[:8]}"})
     with TestClient(create_app(settings)) as c:

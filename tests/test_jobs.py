@@ -99,7 +99,7 @@ def test_list_filters_by_status(client, coach, worker):
 def test_broker_down_fails_the_job_instead_of_leaving_it_queued(coach, deployment, tmp_path):
     from fastapi.testclient import TestClient
 
-    from backend.api.app import create_app
+    from backend.app import create_app
     from tests.conftest import make_settings
 
     if deployment.database_url:

@@ -81,7 +81,7 @@ def test_outdated_schema_refused_outside_embedded_and_upgraded_in_embedded(tmp_p
 def test_server_refuses_to_start_on_outdated_schema(tmp_path):
     from fastapi.testclient import TestClient
 
-    from backend.api.app import create_app
+    from backend.app import create_app
 
     url = f"sqlite:///{tmp_path}/old.sqlite3"
     s = make_settings(DATA_DIR=str(tmp_path), DATABASE_URL=url, STARTLAB_ENV="dev")

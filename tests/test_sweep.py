@@ -56,7 +56,7 @@ def test_cancelling_a_sweep_cancels_its_grid_points(client, coach, deployment):
     # No worker consumes this queue: every child is still queued when the sweep is cancelled.
     from fastapi.testclient import TestClient
 
-    from backend.api.app import create_app
+    from backend.app import create_app
 
     idle = deployment.model_copy(update={"queue": "nobody-listens-here"})
     with TestClient(create_app(idle)) as c:

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from backend.trial_signals import compare
+from backend.compare.service import compare
 from tests.test_recordings_api import make_trial
 from tests.test_sync_api import synthetic, upload_trial  # noqa: F401 - fixture
 
@@ -121,7 +121,7 @@ def test_tracking_job_takes_its_measured_trial_from_the_synced_streams(
 ):
     from fastapi.testclient import TestClient
 
-    from backend.api.app import create_app
+    from backend.app import create_app
 
     folder, truth = synthetic
     trial_id, _ = upload_trial(client, coach, folder)

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from backend.ingest.recording import TIME, Stream
+from backend.ingest.parsed import TIME, ParsedStream
 
 
 def crank_kinematics(
@@ -28,7 +28,7 @@ def crank_kinematics(
     return ang, omega
 
 
-def ergometer_power(torque: Stream, crank_events: Stream) -> pd.DataFrame:
+def ergometer_power(torque: ParsedStream, crank_events: ParsedStream) -> pd.DataFrame:
     """Per torque sample: crank angle, cadence and power P = T * omega (SI)."""
     t = torque.time
     ang, omega = crank_kinematics(

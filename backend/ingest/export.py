@@ -14,19 +14,19 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from backend.ingest.recording import Stream
+from backend.ingest.parsed import ParsedStream
 
 
-def export_table(data: pd.DataFrame | Stream, path: str | Path) -> Path:
-    """Write a DataFrame or Stream as .csv or .parquet (chosen by suffix). Parquet keeps the
+def export_table(data: pd.DataFrame | ParsedStream, path: str | Path) -> Path:
+    """Write a DataFrame or ParsedStream as .csv or .parquet (chosen by suffix). Parquet keeps the
     stream's rates and metadata in the file's key-value metadata under "startlab"."""
     path = Path(path)
-    df = data.data if isinstance(data, Stream) else data
+    df = data.data if isinstance(data, ParsedStream) else data
     if path.suffix == ".csv":
         df.to_csv(path, index=False)
     elif path.suffix == ".parquet":
         table = pa.Table.from_pandas(df, preserve_index=False)
-        if isinstance(data, Stream):
+        if isinstance(data, ParsedStream):
             meta = {
                 "name": data.name,
                 "nominal_rate_hz": data.nominal_rate_hz,
@@ -87,7 +87,9 @@ def write_trc(
     return path
 
 
-def markers_from_stream(stream: Stream, names: list[str] | None = None) -> dict[str, np.ndarray]:
+def markers_from_stream(
+    stream: ParsedStream, names: list[str] | None = None
+) -> dict[str, np.ndarray]:
     """Marker dict (name -> (n, 3) m) from a stream with ``<name>_x/y/z_m`` columns."""
     cols = stream.data.columns
     names = names or sorted({c[:-4] for c in cols if c.endswith("_x_m")})

@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 
 from backend.ingest.errors import IngestError
-from backend.ingest.recording import TIME, ParsedRecording, Stream
+from backend.ingest.parsed import TIME, ParsedRecording, ParsedStream
 
 JOINTS = (
     "right_hip",
@@ -35,7 +35,7 @@ class GoniometerCalibration:
     joint_map: dict[str, str] = field(default_factory=dict)  # channel -> joint
     fit_rms_rad: dict[str, float] = field(default_factory=dict)
 
-    def angles(self, stream: Stream) -> pd.DataFrame:
+    def angles(self, stream: ParsedStream) -> pd.DataFrame:
         """Joint angles (rad, neutral = 0) of a goniometer stream, one column per joint."""
         out = {TIME: stream.time}
         for ch, joint in self.joint_map.items():
@@ -64,7 +64,7 @@ def parse_joint_map(text: str, file: str = "joint map") -> dict[str, str]:
     return out
 
 
-def fit_calibration(cal: ParsedRecording | Stream) -> GoniometerCalibration:
+def fit_calibration(cal: ParsedRecording | ParsedStream) -> GoniometerCalibration:
     """Per-channel least-squares line angle = gain * (volts - zero) from jig holds."""
     st = cal.stream("calibration") if isinstance(cal, ParsedRecording) else cal
     gains, zeros, rms = {}, {}, {}
@@ -79,7 +79,7 @@ def fit_calibration(cal: ParsedRecording | Stream) -> GoniometerCalibration:
 
 
 def with_neutral(
-    cal: GoniometerCalibration, neutral: Stream, joint_map: dict[str, str]
+    cal: GoniometerCalibration, neutral: ParsedStream, joint_map: dict[str, str]
 ) -> GoniometerCalibration:
     """Add the neutral-pose offsets (median calibrated angle of the neutral capture)."""
     neutral_rad = {}

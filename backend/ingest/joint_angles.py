@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from backend.ingest.recording import TIME
+from backend.ingest.parsed import TIME
 
 AXES = {"x": 0, "y": 1, "z": 2}
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from backend.ingest.errors import IngestError
-from backend.ingest.recording import ParsedRecording
+from backend.ingest.parsed import ParsedRecording
 
 MAX_UPLOAD_BYTES = 256 * 1024 * 1024  # a 10-min 2 kHz multi-channel CSV is ~100 MB
 

@@ -5,7 +5,7 @@ A ``ClockMap`` maps a stream's device time onto the trial (reference) clock,
 Methods: accelerometer-magnitude cross-correlation (the thesis put an accelerometer on
 the crank for this), any-signal cross-correlation (e.g. cadence), mocap foot marker vs
 ergometer crank angle, timing-gate release vs crank-motion onset. Every map carries a
-quality figure; ``SessionSync.override`` records a manual correction. A method whose data
+quality figure; ``TrialClocks.override`` records a manual correction. A method whose data
 cannot time a stream reliably raises ``NotSynchronisable`` (with the reason) instead of
 returning an offset: no correlation above chance, a stationary accelerometer.
 """
@@ -17,7 +17,7 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
-from backend.ingest.recording import Stream
+from backend.ingest.parsed import ParsedStream
 
 
 @dataclass(frozen=True)
@@ -53,7 +53,7 @@ IDENTITY = ClockMap(0.0, 0.0, 1.0, "reference")
 
 
 @dataclass
-class SessionSync:
+class TrialClocks:
     """Clock maps of all streams of a trial onto the reference stream's clock.
 
     ``unsynchronised``: recording -> why it has no clock map ("cannot synchronise: ...").
@@ -86,7 +86,7 @@ class SessionSync:
         }
 
     @classmethod
-    def from_dict(cls, d: dict) -> SessionSync:
+    def from_dict(cls, d: dict) -> TrialClocks:
         return cls(
             d["reference"],
             {k: ClockMap(**v) for k, v in d["clocks"].items()},
@@ -94,7 +94,9 @@ class SessionSync:
         )
 
 
-def accel_magnitude(stream: Stream, drop_saturated: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def accel_magnitude(
+    stream: ParsedStream, drop_saturated: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
     """|a| of a stream with accel_x/y/z_m_s2 columns (specific force, m/s^2).
 
     ``drop_saturated``: leave out samples with an axis pinned at a standard full-scale
@@ -365,7 +367,7 @@ def sync_by_signal(
     return ClockMap(float(offset), float(drift), q, method, False, details)
 
 
-def sync_by_accel(ref: Stream, other: Stream, **kw) -> ClockMap:
+def sync_by_accel(ref: ParsedStream, other: ParsedStream, **kw) -> ClockMap:
     """Offset (and drift) of ``other`` onto ``ref`` from accelerometer magnitudes.
 
     ``NotSynchronisable`` when the magnitudes do not correlate reliably; its message says

@@ -1,1 +1,1 @@
-"""Job service: kinds and their settings schemas, creation, dispatch, status log."""
+"""Jobs: submission, the status lifecycle, sweeps, events and their stream."""

@@ -15,12 +15,12 @@ from datetime import UTC, datetime
 from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
-from sqlalchemy import select, update
+from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from backend.db.models import Job, JobStatus, Result
+from backend.jobs import lifecycle
 from backend.jobs.kinds import JOB_KINDS, clean_settings
-from backend.jobs.service import add_event, create_job
 
 SWEEP = "sweep"
 MAX_POINTS = 200
@@ -95,46 +95,11 @@ def _grid_points(s: SweepSettings) -> list[dict[str, Any]]:
     return [dict(zip(names, v, strict=True)) for v in itertools.product(*s.grid.values())]
 
 
-def create_sweep(
-    db: Session,
-    *,
-    team_id: int,
-    user_id: int | None,
-    sweep: SweepSettings,
-    children: list[tuple[dict[str, Any], dict[str, Any]]],
-    athlete_id: int | None,
-    trial_id: int | None,
-    idempotency_key: str | None,
-) -> tuple[Job, list[Job]]:
-    parent = create_job(
-        db,
-        team_id=team_id,
-        user_id=user_id,
-        kind=SWEEP,
-        settings=sweep.model_dump(mode="json"),
-        athlete_id=athlete_id,
-        trial_id=trial_id,
-        idempotency_key=idempotency_key,
-    )
-    parent.status = JobStatus.running
-    parent.started_at = datetime.now(UTC)
-    parent.progress = {"stage": "running", "done": 0, "total": len(children), "percent": 0.0}
-    add_event(db, parent, "status", {"status": JobStatus.running.value, "children": len(children)})
-    jobs = []
-    for _point, settings in children:
-        child = create_job(
-            db,
-            team_id=team_id,
-            user_id=user_id,
-            kind=sweep.kind,
-            settings=settings,
-            athlete_id=athlete_id,
-            trial_id=trial_id,
-        )
-        child.parent_id = parent.id
-        jobs.append(child)
-    db.flush()
-    return parent, jobs
+def start_sweep(db: Session, parent: Job, n_points: int) -> None:
+    """A sweep runs from its submission: its children are the work."""
+    progress = {"stage": "running", "done": 0, "total": n_points, "percent": 0.0}
+    values = {"started_at": datetime.now(UTC), "progress": progress}
+    lifecycle.transition(db, parent, JobStatus.running, values=values, event={"children": n_points})
 
 
 def complete_sweep_if_done(db: Session, parent_id: int) -> bool:
@@ -157,25 +122,19 @@ def complete_sweep_if_done(db: Session, parent_id: int) -> bool:
     status = JobStatus.succeeded if ok else JobStatus.failed
     if parent.cancel_requested:
         status = JobStatus.cancelled
-    won = (
-        db.execute(
-            update(Job)
-            .where(Job.id == parent_id, Job.status == JobStatus.running)
-            .values(
-                status=status,
-                finished_at=datetime.now(UTC),
-                error=None
-                if status is JobStatus.succeeded
-                else (
-                    "cancelled by request"
-                    if status is JobStatus.cancelled
-                    else "every grid point failed"
-                ),
-                progress={"stage": "done", "done": total, "total": total, "percent": 100.0},
-            )
-            .execution_options(synchronize_session=False)
-        ).rowcount
-        == 1
+    error = {
+        JobStatus.succeeded: None,
+        JobStatus.cancelled: "cancelled by request",
+        JobStatus.failed: "every grid point failed",
+    }[status]
+    done_progress = {"stage": "done", "done": total, "total": total, "percent": 100.0}
+    won = lifecycle.transition(
+        db,
+        parent,
+        status,
+        error=error,
+        values={"progress": done_progress},
+        event={"succeeded": ok, "total": total},
     )
     if not won:
         return False
@@ -209,5 +168,4 @@ def complete_sweep_if_done(db: Session, parent_id: int) -> bool:
             },
         )
     )
-    add_event(db, parent, "status", {"status": status.value, "succeeded": ok, "total": total})
     return True

@@ -1,4 +1,4 @@
-"""Trial-level sync (the plan the API uses + synchronise_session) over seeds and trial
+"""Trial-level sync (the plan the API uses + synchronise_recordings) over seeds and trial
 lengths: every stream either lands within one sample of truth.json's clock offset or is
 refused with a reason, and only refusals the data justify (a stationary frame IMU on an
 ergometer). Expected offsets come from the synthetic truth, never from the code under test.
@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 
 from backend.ingest import read_recording
-from backend.ingest.session import synchronise_session
 from backend.ingest.sync import (
     NotSynchronisable,
     cadence_from_events,
@@ -21,8 +20,9 @@ from backend.ingest.sync import (
     sync_by_accel,
     sync_by_signal,
 )
+from backend.ingest.synchronise import synchronise_recordings
 from backend.ingest.synth import write_synthetic_trial
-from backend.trial_sync import default_plan
+from backend.sync.service import default_plan
 
 DEVICE_OF = {  # synthetic file -> device whose true clock it runs on
     "crank_imu_Gyroscope.csv": "crank_imu",
@@ -53,7 +53,7 @@ def sync_like_the_api(folder: Path):
     )
     recs = {i: read_recording(folder / f) for i, f in enumerate(files)}
     plan = default_plan(recs, dict(enumerate(files)))
-    sync = synchronise_session(
+    sync = synchronise_recordings(
         {str(k): v for k, v in recs.items()},
         str(plan.reference),
         same_clock={str(a): str(b) for a, b in plan.same_clock.items()},

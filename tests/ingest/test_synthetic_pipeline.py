@@ -14,7 +14,7 @@ from backend.ingest.frame_motion import frame_motion
 from backend.ingest.goniometer import calibrate_session
 from backend.ingest.joint_angles import sagittal_angles
 from backend.ingest.sync import (
-    SessionSync,
+    TrialClocks,
     cadence_from_events,
     sync_by_accel,
     sync_by_signal,
@@ -207,7 +207,7 @@ def test_ergometer_to_crank_imu_by_cadence(ergo):
 
 
 def test_session_sync_override_keeps_automatic_estimate(track):
-    s = SessionSync("crank_imu")
+    s = TrialClocks("crank_imu")
     s.clocks["crank_pm"] = sync_by_accel(
         _ref(track), track.read("crank_pm_torque.csv").stream("torque")
     )
@@ -215,7 +215,7 @@ def test_session_sync_override_keeps_automatic_estimate(track):
     s.override("crank_pm", -1.0, note="checked by eye")
     assert s.clocks["crank_pm"].manual and s.to_trial("crank_pm", 2.0) == pytest.approx(1.0)
     assert s.clocks["crank_pm"].details["automatic"]["offset_s"] == auto
-    s2 = SessionSync.from_dict(json.loads(json.dumps(s.to_dict())))
+    s2 = TrialClocks.from_dict(json.loads(json.dumps(s.to_dict())))
     assert s2.to_trial("crank_pm", 2.0) == pytest.approx(1.0)
     assert s2.to_trial("crank_imu", 2.0) == 2.0
 
@@ -239,7 +239,7 @@ def test_ergometer_high_frequency_cadence_and_power(ergo):
 
 
 def test_synchronise_session_track(track):
-    from backend.ingest.session import on_trial_clock, synchronise_session
+    from backend.ingest.synchronise import on_trial_clock, synchronise_recordings
 
     files = {
         "crank_imu_acc": "crank_imu_Accelerometer.csv",
@@ -252,7 +252,7 @@ def test_synchronise_session_track(track):
     }
     recs = {k: track.read(f) for k, f in files.items()}
     raw = recs["crank_pm"].stream("torque").data.copy()
-    sync = synchronise_session(
+    sync = synchronise_recordings(
         recs,
         "crank_imu_acc",
         crank_gyro="crank_imu_gyro",

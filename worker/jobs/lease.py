@@ -19,7 +19,8 @@ from sqlalchemy import select, update
 from sqlalchemy.orm import Session
 
 from backend.db.models import Job, JobStatus
-from backend.jobs.service import add_event, set_status
+from backend.jobs import lifecycle
+from backend.jobs.lifecycle import add_event
 
 REQUEUED = "requeued"  # lease holder written by the reaper: claimable by anyone
 
@@ -71,33 +72,24 @@ def claim(db: Session, job_id: int, me: str, stale_after_s: float) -> ClaimResul
     if job is None or job.status.terminal:
         return ClaimResult(Claim.done)
     if job.cancel_requested:
-        set_status(db, job, JobStatus.cancelled)
+        lifecycle.transition(db, job, JobStatus.cancelled)
         return ClaimResult(Claim.done)
     if lease_alive(job, stale_after_s):
         return ClaimResult(Claim.busy)
     now = datetime.now(UTC)
     seen_attempts, seen_status = job.attempts, job.status
-    res = db.execute(
-        update(Job)
-        .where(Job.id == job_id, Job.attempts == seen_attempts, Job.status == seen_status)
-        .values(
-            status=JobStatus.running,
-            worker=me,
-            heartbeat_at=now,
-            started_at=now,
-            attempts=seen_attempts + 1,
-        )
-        .execution_options(synchronize_session=False)
-    )
-    if res.rowcount != 1:  # someone else claimed it between our read and write
-        return ClaimResult(Claim.busy)
-    add_event(
+    attempt = seen_attempts + 1
+    won = lifecycle.transition(
         db,
         job,
-        "status",
-        {"status": JobStatus.running.value, "attempt": seen_attempts + 1, "worker": me},
+        JobStatus.running,
+        where=(Job.attempts == seen_attempts, Job.status == seen_status),
+        values={"worker": me, "heartbeat_at": now, "started_at": now, "attempts": attempt},
+        event={"attempt": attempt, "worker": me},
     )
-    return ClaimResult(Claim.claimed, job.kind, dict(job.settings), job.team_id, seen_attempts + 1)
+    if not won:  # someone else claimed it between our read and write
+        return ClaimResult(Claim.busy)
+    return ClaimResult(Claim.claimed, job.kind, dict(job.settings), job.team_id, attempt)
 
 
 def heartbeat(db: Session, job_id: int, me: str) -> tuple[bool, bool]:

@@ -17,7 +17,8 @@ from sqlalchemy import select
 
 from backend.db.engine import session_scope
 from backend.db.models import Job, JobStatus, Result
-from backend.jobs.service import add_event, set_status
+from backend.jobs import lifecycle
+from backend.jobs.lifecycle import add_event
 from backend.settings import Settings
 from backend.storage import result_dir
 from worker.jobs.handlers import HANDLERS, Cancelled
@@ -147,7 +148,7 @@ def run_job(job_id: int, settings: Settings) -> None:
                     storage_path=stored,
                 )
             )
-        set_status(db, row, JobStatus.succeeded)
+        lifecycle.transition(db, row, JobStatus.succeeded, where=(Job.worker == me,))
     _complete_parent(url, job_id)
 
 
@@ -165,7 +166,7 @@ def _finish(url: str, job_id: int, me: str, status: JobStatus, error: str) -> No
     with session_scope(url) as db:
         row = holds(db, job_id, me)
         if row is not None:
-            set_status(db, row, status, error)
+            lifecycle.transition(db, row, status, error=error, where=(Job.worker == me,))
 
 
 def reap_orphans(settings: Settings, send: Callable[[int], object]) -> list[int]:

@@ -15,8 +15,8 @@ import numpy as np
 import pandas as pd
 
 from backend.ingest.errors import IngestError
+from backend.ingest.parsed import TIME, ParsedRecording, check_time, make_stream
 from backend.ingest.readers.table import decode_text, first_line, numeric, read_table
-from backend.ingest.recording import TIME, ParsedRecording, check_time, make_stream
 from backend.ingest.registry import Reader, register
 
 MISSING = -255.0

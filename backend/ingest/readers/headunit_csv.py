@@ -8,6 +8,7 @@ import numpy as np
 import pandas as pd
 
 from backend.ingest.errors import IngestError
+from backend.ingest.parsed import TIME, ParsedRecording, check_time, make_stream
 from backend.ingest.readers.table import (
     decode_text,
     first_line,
@@ -15,7 +16,6 @@ from backend.ingest.readers.table import (
     read_table,
     require_columns,
 )
-from backend.ingest.recording import TIME, ParsedRecording, check_time, make_stream
 from backend.ingest.registry import Reader, register
 
 RPM = 2 * math.pi / 60

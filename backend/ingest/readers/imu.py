@@ -16,8 +16,8 @@ import numpy as np
 import pandas as pd
 
 from backend.ingest.errors import IngestError
+from backend.ingest.parsed import TIME, ParsedRecording, check_time, make_stream
 from backend.ingest.readers.table import first_line, numeric, read_table, require_columns
-from backend.ingest.recording import TIME, ParsedRecording, check_time, make_stream
 from backend.ingest.registry import Reader, register
 
 G = 9.80665  # standard gravity, m/s^2

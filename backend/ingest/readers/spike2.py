@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 
 from backend.ingest.errors import IngestError
-from backend.ingest.recording import TIME, ParsedRecording, check_time, make_stream
+from backend.ingest.parsed import TIME, ParsedRecording, check_time, make_stream
 from backend.ingest.registry import Reader, register
 
 _UNIT = {

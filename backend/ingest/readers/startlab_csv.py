@@ -15,16 +15,16 @@ import numpy as np
 import pandas as pd
 
 from backend.ingest.errors import IngestError
-from backend.ingest.readers.imu import G, axis_quality
-from backend.ingest.readers.table import decode_text, numeric, read_table
-from backend.ingest.recording import (
+from backend.ingest.parsed import (
     TIME,
     ParsedRecording,
-    Stream,
+    ParsedStream,
     check_finite,
     check_time,
     make_stream,
 )
+from backend.ingest.readers.imu import G, axis_quality
+from backend.ingest.readers.table import decode_text, numeric, read_table
 from backend.ingest.registry import Reader, register
 
 DEG = math.pi / 180
@@ -243,7 +243,7 @@ def _read_timing(text: bytes, file: str, meta: dict, n_head: int) -> ParsedRecor
             expected="landmarks in order along the track",
         )
     extra = {k: v for k, v in meta.items() if k != "startlab-schema"}
-    st: Stream = make_stream("gates", out, None, kind="events")
+    st: ParsedStream = make_stream("gates", out, None, kind="events")
     return ParsedRecording(
         file, "startlab_timing", "timing", {"gates": st}, metadata={"schema": "timing", **extra}
     )
@@ -279,7 +279,7 @@ def _read_gonio_calibration(text: bytes, file: str, meta: dict, n_head: int) -> 
                 column="angle_deg",
                 expected="at least two different known angles per channel",
             )
-    st = Stream("calibration", out, None, None, kind="table")
+    st = ParsedStream("calibration", out, None, None, kind="table")
     return ParsedRecording(
         file,
         "startlab_goniometer_calibration",

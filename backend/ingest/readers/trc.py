@@ -10,9 +10,9 @@ import numpy as np
 import pandas as pd
 
 from backend.ingest.errors import IngestError
+from backend.ingest.parsed import TIME, ParsedRecording, check_time, make_stream
 from backend.ingest.readers.c3d import _LENGTH, safe_name
 from backend.ingest.readers.table import decode_text, read_table
-from backend.ingest.recording import TIME, ParsedRecording, check_time, make_stream
 from backend.ingest.registry import Reader, register
 
 

@@ -87,7 +87,7 @@ def import_synthetic_trial(
 ) -> int:
     """Generate a synthetic track trial and import each device file; returns files imported."""
     from backend.ingest.synth import write_synthetic_trial
-    from backend.recordings import import_recording
+    from backend.recordings.service import import_recording
     from backend.storage import spool_upload
 
     tmp = Path(tempfile.mkdtemp(prefix="startlab-demo-"))

@@ -23,8 +23,8 @@ import httpx
 
 from backend.db.engine import session_scope
 from backend.db.migrate import upgrade
-from backend.demo import read_demo_credentials, seed_demo_if_empty
-from backend.embedded_redis import redis_command, wait_until_ready
+from backend.embedded.demo import read_demo_credentials, seed_demo_if_empty
+from backend.embedded.redis import redis_command, wait_until_ready
 from backend.settings import Settings
 from worker.proc import pid_alive as _pid_alive
 
@@ -221,7 +221,7 @@ class Supervisor:
                 py,
                 "-m",
                 "uvicorn",
-                "backend.api.app:create_app",
+                "backend.app:create_app",
                 "--factory",
                 "--host",
                 self.host,

@@ -8,9 +8,10 @@ from typing import Annotated
 from fastapi import APIRouter, Query, status
 from sqlalchemy.orm import Session
 
-from backend.api.deps import DB, CurrentUser, get_owned, paginate, scoped
-from backend.api.schemas import (
-    Page,
+from backend.db.models import Athlete, TrainingSession, Trial, TrialKind, User
+from backend.http.deps import DB, CurrentUser, get_owned, scoped
+from backend.http.pagination import Page, paginate
+from backend.trials.schemas import (
     SessionIn,
     SessionOut,
     SessionPatch,
@@ -18,7 +19,6 @@ from backend.api.schemas import (
     TrialOut,
     TrialPatch,
 )
-from backend.db.models import Athlete, TrainingSession, Trial, TrialKind, User
 
 router = APIRouter(prefix="/api", tags=["sessions and trials"])
 

@@ -8,7 +8,7 @@
 * mocap -> the ergometer crank angle vs the foot (pedal) marker (Sec. 4.1), found by its
   crank-sized circle unless named;
 * timing gates -> gate release at crank-motion onset (Sec. 5.1.1).
-The result is a SessionSync: offsets per recording, never modified raw data; a recording
+The result is a TrialClocks: offsets per recording, never modified raw data; a recording
 whose data cannot time it reliably is left without a clock map, with the reason.
 """
 
@@ -19,10 +19,10 @@ from dataclasses import replace
 import numpy as np
 import pandas as pd
 
-from backend.ingest.recording import ParsedRecording, Stream
+from backend.ingest.parsed import ParsedRecording, ParsedStream
 from backend.ingest.sync import (
     NotSynchronisable,
-    SessionSync,
+    TrialClocks,
     cadence_from_events,
     pedal_marker,
     sync_by_accel,
@@ -33,14 +33,14 @@ from backend.ingest.sync import (
 )
 
 
-def accel_stream(rec: ParsedRecording) -> Stream | None:
+def accel_stream(rec: ParsedRecording) -> ParsedStream | None:
     for st in rec.streams.values():
         if {"accel_x_m_s2", "accel_y_m_s2", "accel_z_m_s2"} <= set(st.data.columns):
             return st
     return None
 
 
-def synchronise_session(
+def synchronise_recordings(
     recs: dict[str, ParsedRecording],
     reference: str,
     *,
@@ -49,16 +49,16 @@ def synchronise_session(
     gyro_axis: str = "z",
     foot_marker: str | None = None,
     max_lag_s: float = 30.0,
-) -> SessionSync:
+) -> TrialClocks:
     """Clock maps for every recording in ``recs`` onto ``reference``'s clock.
 
     A recording that cannot be synchronised gets no clock map but a reason in
-    ``SessionSync.unsynchronised`` (a method refusing its data, e.g. a stationary frame IMU,
+    ``TrialClocks.unsynchronised`` (a method refusing its data, e.g. a stationary frame IMU,
     or no method for it): never a guessed offset. ``foot_marker`` None: the mocap marker
     that circles the bottom bracket is found (``pedal_marker``).
     """
     same_clock = dict(same_clock or {})
-    sync = SessionSync(reference)
+    sync = TrialClocks(reference)
     ref_acc = accel_stream(recs[reference])
     if ref_acc is None:
         raise ValueError(f"reference '{reference}' has no accelerometer stream")
@@ -140,7 +140,7 @@ def synchronise_session(
     return sync
 
 
-def _markers(stream: Stream) -> dict[str, np.ndarray]:
+def _markers(stream: ParsedStream) -> dict[str, np.ndarray]:
     """name -> (n, 3) positions of a mocap stream's ``<name>_x/y/z_m`` columns."""
     cols = set(stream.data.columns)
     names = sorted(c[:-4] for c in cols if c.endswith("_x_m"))
@@ -151,7 +151,7 @@ def _markers(stream: Stream) -> dict[str, np.ndarray]:
     }
 
 
-def _share_clocks(sync: SessionSync, same_clock: dict[str, str]) -> None:
+def _share_clocks(sync: TrialClocks, same_clock: dict[str, str]) -> None:
     """Files of one device get its clock map, or its reason for having none."""
     for key, owner in same_clock.items():
         if key in sync.clocks or key in sync.unsynchronised:
@@ -182,7 +182,7 @@ def _no_method(
     )
 
 
-def on_trial_clock(stream: Stream, sync: SessionSync, key: str) -> pd.DataFrame:
+def on_trial_clock(stream: ParsedStream, sync: TrialClocks, key: str) -> pd.DataFrame:
     """A derived copy of ``stream.data`` with ``trial_time_s`` added (raw data untouched)."""
     out = stream.data.copy()
     out.insert(1, "trial_time_s", sync.to_trial(key, stream.time))

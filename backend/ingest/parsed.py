@@ -1,6 +1,6 @@
 """Common parsed-recording structure returned by every reader.
 
-Each ``Stream`` keeps its samples on the device's own clock (``time_s``); sync produces
+Each ``ParsedStream`` keeps its samples on the device's own clock (``time_s``); sync produces
 offsets per stream (``backend.ingest.sync``) and never rewrites these frames.
 Column names carry SI units (``crank_torque_Nm``, ``cadence_rad_s``, ``accel_x_m_s2``);
 degrees and rpm exist only in files and are converted once by the readers.
@@ -20,7 +20,7 @@ TIME = "time_s"
 
 
 @dataclass
-class Stream:
+class ParsedStream:
     """One uniformly-clocked table of samples (or events) from one device.
 
     ``data`` always has a ``time_s`` column (device clock, seconds, strictly increasing).
@@ -56,11 +56,11 @@ class ParsedRecording:
     source: str
     format: str
     device_kind: str
-    streams: dict[str, Stream]
+    streams: dict[str, ParsedStream]
     metadata: dict[str, Any] = field(default_factory=dict)
     sha256: str | None = None
 
-    def stream(self, name: str) -> Stream:
+    def stream(self, name: str) -> ParsedStream:
         try:
             return self.streams[name]
         except KeyError:
@@ -181,11 +181,11 @@ def make_stream(
     nominal_rate_hz: float | None = None,
     kind: str = "samples",
     **metadata: Any,
-) -> Stream:
-    """Build a Stream and measure its rate from the time column."""
+) -> ParsedStream:
+    """Build a ParsedStream and measure its rate from the time column."""
     idx = data.index
     if not (isinstance(idx, pd.RangeIndex) and idx.start == 0 and idx.step == 1):
         data = data.reset_index(drop=True)
     t = data[TIME].to_numpy(dtype=float)
     rate = measured_rate(t) if kind == "samples" else None
-    return Stream(name, data, nominal_rate_hz, rate, kind, dict(metadata))
+    return ParsedStream(name, data, nominal_rate_hz, rate, kind, dict(metadata))

@@ -32,9 +32,9 @@ from backend.ingest.compare import (
 from backend.ingest.crank_angle import crank_angle_from_gyro
 from backend.ingest.frame_motion import frame_motion
 from backend.ingest.goniometer import calibrate_session
-from backend.ingest.recording import TIME, ParsedRecording
-from backend.ingest.recording import Stream as DataStream
-from backend.trial_sync import SyncError
+from backend.ingest.parsed import TIME, ParsedRecording
+from backend.ingest.parsed import ParsedStream as DataStream
+from backend.sync.service import SyncError
 
 JOINTS = (
     "right_hip",

@@ -16,7 +16,7 @@ from sqlalchemy.orm import Session
 
 from backend.db.models import Recording, Stream, Trial, User
 from backend.ingest import IngestError, ParsedRecording, read_recording
-from backend.ingest.recording import TIME
+from backend.ingest.parsed import TIME
 from backend.storage import raw_path, remove_all, safe_name, stream_dir
 
 

@@ -10,15 +10,14 @@ from fastapi.responses import FileResponse, Response
 from sqlalchemy import select
 from sqlalchemy.exc import IntegrityError
 
-from backend.api.deps import DB, AppSettings, CurrentUser, get_owned, scoped
-from backend.api.downloads import attachment, table_response
-from backend.api.problems import ApiProblem
-from backend.api.schemas import RecordingOut, StreamOut, SyncIn, SyncOverrideIn
 from backend.db.models import Recording, Stream, Trial
+from backend.http.deps import DB, AppSettings, CurrentUser, get_owned, scoped
+from backend.http.downloads import attachment, table_response
+from backend.http.errors import ApiProblem
 from backend.ingest import IngestError
-from backend.recordings import Duplicate, import_recording
+from backend.recordings.schemas import RecordingOut, StreamOut
+from backend.recordings.service import Duplicate, import_recording
 from backend.storage import TooLarge, raw_path, remove_all, spool_upload, stream_dir
-from backend.trial_sync import SyncError, SyncPlan, override_stream, synchronise_trial
 
 router = APIRouter(prefix="/api", tags=["recordings and streams"])
 MULTIPART_OVERHEAD = 64 * 1024
@@ -184,7 +183,7 @@ def _opensim_export(frame: pd.DataFrame, s: Stream, stem: str, fmt: str) -> Resp
     from pathlib import Path
 
     from backend.ingest.export import markers_from_stream, write_mot, write_trc
-    from backend.ingest.recording import Stream as DataStream
+    from backend.ingest.parsed import ParsedStream
 
     if "time_s" not in frame:
         raise HTTPException(422, f"stream {s.id} ({s.name}) has no time axis to export")
@@ -201,79 +200,9 @@ def _opensim_export(frame: pd.DataFrame, s: Stream, stem: str, fmt: str) -> Resp
                 raise HTTPException(422, f"stream {s.id} ({s.name}) has no angle columns (*_rad)")
             write_mot(path, t, angles, name=s.name)
         else:
-            markers = markers_from_stream(DataStream(s.name, frame, None, None))
+            markers = markers_from_stream(ParsedStream(s.name, frame, None, None))
             if not markers:
                 raise HTTPException(422, f"stream {s.id} ({s.name}) has no marker columns")
             write_trc(path, t, markers)
         body = path.read_bytes()
     return attachment(body, f"{stem}.{fmt}", "text/plain")
-
-
-@router.post("/trials/{trial_id}/sync")
-def sync_trial(
-    trial_id: int, user: CurrentUser, db: DB, settings: AppSettings, body: SyncIn | None = None
-) -> dict:
-    """Align every stream of the trial on one clock (accelerometer cross-correlation, shared
-    device clocks, crank-motion onset for timing gates; thesis Sec. 4.1, 5.1.1). Streams
-    with a manual override keep it."""
-    trial = get_owned(db, Trial, trial_id, user)
-    plan = None
-    if body is not None and body.reference_recording_id is not None:
-        plan = SyncPlan(
-            body.reference_recording_id,
-            dict(body.same_clock),
-            body.crank_gyro_recording_id,
-            body.foot_marker,
-        )
-    try:
-        report = synchronise_trial(db, trial, settings.files_dir, plan)
-    except SyncError as exc:
-        raise ApiProblem(422, "Cannot synchronise", str(exc)) from None
-    report["streams"] = [
-        StreamOut.model_validate(s).model_dump(mode="json")
-        for s in list_streams(trial_id, user, db)
-    ]
-    return report
-
-
-@router.get("/trials/{trial_id}/sync", response_model=list[StreamOut])
-def get_trial_sync(trial_id: int, user: CurrentUser, db: DB) -> list[Stream]:
-    """Current clock map of every stream (offset, drift, quality, method, manual)."""
-    return list_streams(trial_id, user, db)
-
-
-@router.put("/streams/{stream_id}/sync", response_model=StreamOut)
-def override_sync(stream_id: int, body: SyncOverrideIn, user: CurrentUser, db: DB) -> Stream:
-    """Manual clock correction; the automatic estimate is kept beside it."""
-    s = get_owned(db, Stream, stream_id, user)
-    override_stream(s, body.offset_s, body.drift, body.note)
-    return s
-
-
-@router.delete("/streams/{stream_id}/sync", response_model=StreamOut)
-def clear_sync_override(stream_id: int, user: CurrentUser, db: DB) -> Stream:
-    """Drop the manual override: the next automatic sync sets this stream again."""
-    s = get_owned(db, Stream, stream_id, user)
-    s.sync_override = False
-    return s
-
-
-@router.get("/trials/{trial_id}/signals")
-def trial_signals(
-    trial_id: int,
-    user: CurrentUser,
-    db: DB,
-    settings: AppSettings,
-    format: Annotated[Literal["csv", "parquet"], Query()] = "csv",
-) -> Response:
-    """Measured signals on the trial clock after sync (SI): crank angle and cadence
-    (reed-corrected IMU), crank torque and power, calibrated joint angles, frame velocity."""
-    from backend.trial_signals import measured_signals
-
-    trial = get_owned(db, Trial, trial_id, user)
-    try:
-        frame = measured_signals(db, trial, settings.files_dir)
-    except SyncError as exc:
-        raise HTTPException(409, str(exc)) from None
-    stem = f"trial-{trial_id}-signals"
-    return table_response(frame, stem, format)

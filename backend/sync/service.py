@@ -17,11 +17,10 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from backend.db.models import Recording, Stream, Trial
-from backend.ingest.recording import TIME, ParsedRecording, measured_rate
-from backend.ingest.recording import Stream as DataStream
-from backend.ingest.session import accel_stream, synchronise_session
+from backend.ingest.parsed import TIME, ParsedRecording, ParsedStream, measured_rate
 from backend.ingest.sync import ClockMap
-from backend.recordings import json_safe
+from backend.ingest.synchronise import accel_stream, synchronise_recordings
+from backend.recordings.service import json_safe
 
 
 class SyncError(ValueError):
@@ -41,7 +40,7 @@ def _load(files_dir: Path, rec: Recording, streams: list[Stream]) -> ParsedRecor
     for s in streams:
         frame = pd.read_parquet(files_dir / s.storage_path)
         rate = measured_rate(frame[TIME].to_numpy()) if TIME in frame else None
-        data[s.name] = DataStream(s.name, frame, s.columns.get("nominal_rate_hz"), rate, s.kind)
+        data[s.name] = ParsedStream(s.name, frame, s.columns.get("nominal_rate_hz"), rate, s.kind)
     return ParsedRecording(
         rec.original_filename,
         rec.validation.get("format", ""),
@@ -112,7 +111,7 @@ def synchronise_trial(
             raise SyncError(f"recording {rid} is not a time-series recording of trial {trial.id}")
     key = str
     try:
-        sync = synchronise_session(
+        sync = synchronise_recordings(
             {key(k): v for k, v in recs.items()},
             key(plan.reference),
             same_clock={key(a): key(b) for a, b in plan.same_clock.items()},

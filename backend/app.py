@@ -10,23 +10,25 @@ from fastapi import FastAPI
 from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
 
+import frontend
 from backend import __version__
-from backend.api import problems
-from backend.api.routers import (
-    athletes,
-    auth,
-    health,
-    jobs,
-    recordings,
-    results,
-    sessions,
-    team,
-)
+from backend.athletes.router import router as athletes
+from backend.auth.router import router as auth
+from backend.auth.router import team_router as team
+from backend.compare.router import router as compare
 from backend.db.migrate import ensure_schema
+from backend.health.router import router as health
+from backend.http import errors
+from backend.jobs.router import router as jobs
+from backend.recordings.router import router as recordings
+from backend.results.router import router as results
 from backend.settings import Settings, get_settings
+from backend.sync.router import router as sync
 from backend.taskqueue import make_celery
+from backend.trials.router import router as trials
 
-FRONTEND_DIR = Path(__file__).resolve().parents[2] / "frontend"
+FRONTEND_DIR = Path(frontend.__file__).resolve().parent
+ROUTERS = (health, auth, team, athletes, trials, recordings, sync, compare, jobs, results)
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -49,9 +51,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.state.settings = settings
     app.state.celery = make_celery(settings)
-    problems.install(app)
-    for module in (health, auth, team, athletes, sessions, recordings, jobs, results):
-        app.include_router(module.router)
+    errors.install(app)
+    for router in ROUTERS:
+        app.include_router(router)
 
     app.mount("/static", StaticFiles(directory=FRONTEND_DIR / "static"), name="static")
 

@@ -1,4 +1,5 @@
-"""Password login, the current user, and API tokens for scripts."""
+"""Password login, the current user, API tokens for scripts, and the caller's team and its
+coaches (admins add coaches; nobody sees another team)."""
 
 from __future__ import annotations
 
@@ -7,13 +8,25 @@ from datetime import timedelta
 from fastapi import APIRouter, HTTPException, status
 from sqlalchemy import select
 
-from backend.api.deps import DB, AppSettings, CurrentUser, get_owned, scoped
-from backend.api.schemas import ApiTokenCreated, ApiTokenIn, ApiTokenOut, LoginIn, TokenOut, UserOut
 from backend.auth.passwords import verify_password
+from backend.auth.schemas import (
+    ApiTokenCreated,
+    ApiTokenIn,
+    ApiTokenOut,
+    CoachIn,
+    LoginIn,
+    TeamOut,
+    TokenOut,
+    UserOut,
+)
 from backend.auth.tokens import issue_token
-from backend.db.models import ApiToken, TokenKind, User
+from backend.auth.users import create_user
+from backend.db.models import ApiToken, Role, Team, TokenKind, User
+from backend.http.deps import DB, AppSettings, CurrentUser, get_owned, scoped
+from backend.http.errors import ApiProblem
 
 router = APIRouter(prefix="/api", tags=["auth"])
+team_router = APIRouter(prefix="/api/team", tags=["teams and coaches"])
 
 
 @router.post("/auth/login", response_model=TokenOut)
@@ -56,3 +69,24 @@ def revoke_api_token(token_id: int, user: CurrentUser, db: DB) -> None:
     if row.user_id != user.id:
         raise HTTPException(404, f"apitoken {token_id} not found")
     row.revoked = True
+
+
+@team_router.get("", response_model=TeamOut)
+def my_team(user: CurrentUser, db: DB) -> TeamOut:
+    team = db.get(Team, user.team_id)
+    members = db.scalars(scoped(User, user).order_by(User.id))
+    return TeamOut(id=team.id, name=team.name, members=[UserOut.model_validate(m) for m in members])
+
+
+@team_router.post("/users", response_model=UserOut, status_code=status.HTTP_201_CREATED)
+def add_coach(body: CoachIn, user: CurrentUser, db: DB) -> User:
+    if user.role is not Role.admin:
+        raise HTTPException(403, "only a team admin can add coaches")
+    if db.scalar(select(User).where(User.email == body.email.strip().lower())) is not None:
+        raise ApiProblem(409, "User exists", f"a user with email {body.email} already exists")
+    try:
+        return create_user(
+            db, db.get(Team, user.team_id), body.email, body.password, body.name, body.role
+        )
+    except ValueError as exc:
+        raise ApiProblem(422, "Invalid user", str(exc)) from None

@@ -78,12 +78,3 @@ def get_owned(db: Session, model: type[T], obj_id: int, user: User) -> T:
     if row is None:
         raise HTTPException(404, f"{model.__name__.lower()} {obj_id} not found")
     return row
-
-
-def paginate(db: Session, q: Select, order: object, limit: int, offset: int) -> dict:
-    """One page of `q` (total counted over the whole filtered query)."""
-    from sqlalchemy import func
-
-    total = db.scalar(select(func.count()).select_from(q.subquery())) or 0
-    items = list(db.scalars(q.order_by(order).limit(limit).offset(offset)))
-    return {"items": items, "total": total, "limit": limit, "offset": offset}

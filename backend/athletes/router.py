@@ -7,9 +7,10 @@ from typing import Annotated
 from fastapi import APIRouter, Query, status
 from sqlalchemy import func
 
-from backend.api.deps import DB, CurrentUser, get_owned, paginate, scoped
-from backend.api.schemas import AthleteIn, AthleteOut, AthletePatch, Page
+from backend.athletes.schemas import AthleteIn, AthleteOut, AthletePatch
 from backend.db.models import Athlete
+from backend.http.deps import DB, CurrentUser, get_owned, scoped
+from backend.http.pagination import Page, paginate
 
 router = APIRouter(prefix="/api/athletes", tags=["athletes"])
 

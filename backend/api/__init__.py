@@ -1,1 +1,0 @@
-"""FastAPI application (HTTP only: never imports the worker's simulation code)."""

@@ -1,0 +1,1 @@
+"""Athletes: anthropometrics, measured segments and per-side strength of a team's riders."""

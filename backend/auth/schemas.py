@@ -1,0 +1,61 @@
+"""Bodies of login, the current user, API tokens and the team's coaches."""
+
+from __future__ import annotations
+
+from datetime import datetime
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from backend.db.models import Role
+
+
+class LoginIn(BaseModel):
+    email: str = Field(examples=["coach@demo.startlab"])
+    password: str = Field(examples=["demo-password"])
+
+
+class TokenOut(BaseModel):
+    access_token: str
+    token_type: str = "bearer"
+    expires_at: datetime | None = None
+
+
+class ApiTokenIn(BaseModel):
+    name: str = Field(min_length=1, max_length=200, examples=["analysis notebook"])
+
+
+class ApiTokenOut(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+    id: int
+    name: str
+    created_at: datetime
+    last_used_at: datetime | None
+    revoked: bool
+
+
+class ApiTokenCreated(ApiTokenOut):
+    token: str = Field(description="shown once; store it now")
+
+
+class UserOut(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+    id: int
+    email: str
+    name: str
+    role: Role
+    team_id: int
+
+
+class TeamOut(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+    id: int
+    name: str
+    members: list[UserOut] = []
+
+
+class CoachIn(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    email: str = Field(examples=["coach@team.org"])
+    name: str = ""
+    password: str = Field(min_length=8)
+    role: Role = Role.coach

@@ -1,0 +1,57 @@
+"""Comparison routes: a trial's measured signals, and a simulation against a trial."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+from fastapi import APIRouter, HTTPException, Query
+from fastapi.responses import Response
+
+from backend.compare.service import compare, measured_signals
+from backend.db.models import Job, Trial
+from backend.http.deps import DB, AppSettings, CurrentUser, get_owned
+from backend.http.downloads import table_response
+from backend.results.service import result_folder, trajectory_frame
+from backend.sync.service import SyncError
+
+router = APIRouter(prefix="/api", tags=["comparisons"])
+
+
+@router.get("/trials/{trial_id}/signals")
+def trial_signals(
+    trial_id: int,
+    user: CurrentUser,
+    db: DB,
+    settings: AppSettings,
+    format: Annotated[Literal["csv", "parquet"], Query()] = "csv",
+) -> Response:
+    """Measured signals on the trial clock after sync (SI): crank angle and cadence
+    (reed-corrected IMU), crank torque and power, calibrated joint angles, frame velocity."""
+    trial = get_owned(db, Trial, trial_id, user)
+    try:
+        frame = measured_signals(db, trial, settings.files_dir)
+    except SyncError as exc:
+        raise HTTPException(409, str(exc)) from None
+    stem = f"trial-{trial_id}-signals"
+    return table_response(frame, stem, format)
+
+
+@router.get("/jobs/{job_id}/comparison")
+def comparison(
+    job_id: int, trial_id: int, user: CurrentUser, db: DB, settings: AppSettings
+) -> dict[str, Any]:
+    """Simulation vs a synchronised trial on total crank angle: R per signal (eq. 4.1) in the
+    layout of thesis Tables 4.1/4.2/5.1, 5-degree bin means (Fig. 4.11), L/R asymmetry."""
+    trial = get_owned(db, Trial, trial_id, user)
+    result, folder = result_folder(db, job_id, user, settings)
+    simulated = trajectory_frame(folder, None)
+    try:
+        measured = measured_signals(db, trial, settings.files_dir)
+    except SyncError as exc:
+        raise HTTPException(409, str(exc)) from None
+    # A tracking fit of this very trial follows its measured crank angle from wherever the
+    # fitted window starts: compare at equal angle, not from both first angles.
+    job = get_owned(db, Job, job_id, user)
+    fit_of_trial = result.kind == "ergometer-tracking" and job.trial_id == trial_id
+    out = compare(measured, simulated, same_crank_angle=fit_of_trial)
+    return {"job_id": job_id, "trial_id": trial_id, "same_crank_angle": fit_of_trial, **out}

@@ -1,0 +1,1 @@
+"""The embedded default: `startlab up` supervisor, embedded Redis, demo data."""

@@ -1,0 +1,1 @@
+"""Health of the deployment: database (and schema), broker, workers."""

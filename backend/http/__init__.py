@@ -1,0 +1,2 @@
+"""HTTP plumbing shared by every domain: dependencies, problem+json errors, pagination,
+downloads."""

@@ -1,0 +1,1 @@
+"""Recordings: device files uploaded verbatim, parsed into streams on the device clock."""

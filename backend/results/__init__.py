@@ -1,0 +1,1 @@
+"""Simulation results: summary, trajectories, stored files."""

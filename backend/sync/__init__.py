@@ -1,0 +1,1 @@
+"""Synchronising a trial's streams onto one clock, and manual overrides."""

@@ -1,0 +1,1 @@
+"""Training sessions and their trials (a standing start, an ergometer sprint)."""

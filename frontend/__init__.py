@@ -1,0 +1,1 @@
+"""StartLab's browser pages: templates and static files, served by backend.app."""
