@@ -15,7 +15,9 @@ def test_api_process_never_imports_casadi():
         "from tests.conftest import make_settings\n"
         "import tempfile\n"
         "create_app(make_settings(DATA_DIR=tempfile.mkdtemp()))\n"
-        "bad = [m for m in ('casadi', 'worker.sim', 'worker.ocp') if m in sys.modules]\n"
+        "import backend.ingest.readers, backend.jobs.service, backend.compare.service\n"
+        "bad = [m for m in ('casadi', 'worker.ocp', 'worker.sim.models', 'worker.problems.runner')\n"
+        "       if m in sys.modules]\n"
         "assert not bad, bad\n"
     )
     r = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True)

@@ -15,6 +15,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from backend.ingest.parsed import ParsedStream
+from worker.sim.units import KMH, RPM
 
 
 def export_table(data: pd.DataFrame | ParsedStream, path: str | Path) -> Path:
@@ -97,9 +98,9 @@ def markers_from_stream(
 
 
 _DISPLAY = {  # SI suffix -> (display suffix, factor): the one conversion at the edge
-    "_rad_s": ("_rpm", 60 / (2 * np.pi)),
+    "_rad_s": ("_rpm", 1 / RPM),
     "_rad": ("_deg", 180 / np.pi),
-    "_m_s": ("_km_h", 3.6),
+    "_m_s": ("_km_h", 1 / KMH),
     "_hz": ("_bpm", 60.0),
 }
 

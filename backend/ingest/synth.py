@@ -24,6 +24,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from worker.sim.units import RPM
+
 G = 9.80665
 GEAR = 50 / 14  # thesis 50:14 gear
 WHEEL_CIRC_M = 2.1
@@ -155,7 +157,7 @@ def make_truth(
     n = int(round(duration_s * TRUTH_RATE_HZ)) + 1
     t = np.arange(n) / TRUTH_RATE_HZ
     tau = 1.6
-    w_max = top_cadence_rpm * 2 * math.pi / 60
+    w_max = top_cadence_rpm * RPM
     s = np.clip(t - release_s, 0, None)
     w_base = w_max * (1 - np.exp(-s / tau)) * (1 + 0.02 * np.sin(2 * math.pi * t / 37.0))
     theta0 = math.radians(60.0)  # right crank forward at the start (standing start)

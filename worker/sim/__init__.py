@@ -12,9 +12,23 @@ listed in each model's module docstring (ergometer.py, track.py) and on the retu
 MultibodyModel (q_names, p_names, s_names, tau_names, c_names).
 """
 
-from worker.sim.anthropometry import Athlete, SegmentOverride
-from worker.sim.bicycle import Bicycle
-from worker.sim.models import MODEL_NAMES, build_model
-from worker.sim.multibody import MultibodyModel
+from importlib import import_module
+from typing import Any
 
-__all__ = ["MODEL_NAMES", "Athlete", "Bicycle", "MultibodyModel", "SegmentOverride", "build_model"]
+# Imported on first use: the CasADi-free modules (units, names, anthropometry) serve the API
+# process, which must not load CasADi.
+_EXPORTS = {
+    "Athlete": "worker.sim.anthropometry",
+    "SegmentOverride": "worker.sim.anthropometry",
+    "Bicycle": "worker.sim.bicycle",
+    "MODEL_NAMES": "worker.sim.models",
+    "build_model": "worker.sim.models",
+    "MultibodyModel": "worker.sim.multibody",
+}
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _EXPORTS:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(import_module(_EXPORTS[name]), name)

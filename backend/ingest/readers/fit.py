@@ -10,7 +10,6 @@ Smart recording and pauses make gaps normal here, so gaps are reported, not reje
 from __future__ import annotations
 
 import io
-import math
 
 import fitdecode
 import numpy as np
@@ -25,13 +24,12 @@ from backend.ingest.parsed import (
     merge_duplicate_times,
 )
 from backend.ingest.registry import Reader, register
-
-RPM = 2 * math.pi / 60
+from worker.sim.units import PER_MINUTE, RPM
 
 _SCALE = {  # FIT field -> (column, factor to SI)
     "power": ("power_W", 1.0),
     "cadence": ("cadence_rad_s", RPM),
-    "heart_rate": ("heart_rate_hz", 1 / 60),
+    "heart_rate": ("heart_rate_hz", PER_MINUTE),
     "enhanced_speed": ("speed_m_s", 1.0),
     "distance": ("distance_m", 1.0),
     "enhanced_altitude": ("altitude_m", 1.0),

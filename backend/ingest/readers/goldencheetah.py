@@ -9,7 +9,6 @@ in the metadata: a constant 0 N·m while power is positive is absence, not data.
 from __future__ import annotations
 
 import json
-import math
 
 import numpy as np
 import pandas as pd
@@ -18,14 +17,14 @@ from backend.ingest.errors import IngestError
 from backend.ingest.parsed import TIME, ParsedRecording, check_time, make_stream
 from backend.ingest.readers.table import decode_text, first_line, numeric, read_table
 from backend.ingest.registry import Reader, register
+from worker.sim.units import KMH, PER_MINUTE, RPM
 
 MISSING = -255.0
-RPM = 2 * math.pi / 60
 _MAP = {  # GC channel -> (column, factor)
     "cad": ("cadence_rad_s", RPM),
-    "hr": ("heart_rate_hz", 1 / 60),
+    "hr": ("heart_rate_hz", PER_MINUTE),
     "km": ("distance_m", 1000.0),
-    "kph": ("speed_m_s", 1 / 3.6),
+    "kph": ("speed_m_s", KMH),
     "nm": ("crank_torque_Nm", 1.0),
     "watts": ("power_W", 1.0),
     "alt": ("altitude_m", 1.0),

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pandas as pd
 
@@ -17,8 +15,7 @@ from backend.ingest.readers.table import (
     require_columns,
 )
 from backend.ingest.registry import Reader, register
-
-RPM = 2 * math.pi / 60
+from worker.sim.units import KMH, PER_MINUTE, RPM
 
 
 def _clock_seconds(text: pd.Series, scale: tuple[float, float, float]) -> np.ndarray:
@@ -75,7 +72,7 @@ def _read_wattbike(data: bytes, file: str) -> ParsedRecording:
         "Power per revolution [W]",
     ]
     require_columns(df, file, cols)
-    v = numeric(df, file, "Velocity [km/h]") / 3.6
+    v = numeric(df, file, "Velocity [km/h]") * KMH
     dist = numeric(df, file, "Distance total [m]")
     t, fmt = wattbike_time(file, df["Elapsed time total [s]"], v, dist)
     check_time(file, t, "Elapsed time total [s]", max_gap_factor=None)
@@ -90,7 +87,7 @@ def _read_wattbike(data: bytes, file: str) -> ParsedRecording:
         }
     )
     if "Heart rate [1/min]" in df:
-        out["heart_rate_hz"] = numeric(df, file, "Heart rate [1/min]", missing=("--",)) / 60
+        out["heart_rate_hz"] = numeric(df, file, "Heart rate [1/min]", missing=("--",)) * PER_MINUTE
     st = make_stream(
         "record", out, None, clock_format=fmt, note="torque and power are per-revolution values"
     )
@@ -119,9 +116,9 @@ def _read_joule(data: bytes, file: str) -> ParsedRecording:
         }
     )
     for src, col, k in (
-        ("Km/h", "speed_m_s", 1 / 3.6),
+        ("Km/h", "speed_m_s", KMH),
         ("Km", "distance_m", 1000.0),
-        ("Hrate", "heart_rate_hz", 1 / 60),
+        ("Hrate", "heart_rate_hz", PER_MINUTE),
         ("Altitude (m)", "altitude_m", 1.0),
     ):
         if src in df:
@@ -155,7 +152,7 @@ def _read_motoactv(data: bytes, file: str) -> ParsedRecording:
         }
     )
     for src, col, k in (
-        ("HEARTRATE", "heart_rate_hz", 1 / 60),
+        ("HEARTRATE", "heart_rate_hz", PER_MINUTE),
         ("SPEED", "speed_m_s", 1.0),
         ("DISTANCE", "distance_m", 1.0),
         ("wheel_torque", "wheel_torque_Nm", 1.0),

@@ -19,12 +19,13 @@ from backend.ingest.errors import IngestError
 from backend.ingest.parsed import TIME, ParsedRecording, check_time, make_stream
 from backend.ingest.readers.table import first_line, numeric, read_table, require_columns
 from backend.ingest.registry import Reader, register
+from worker.sim.units import DEG
 
 G = 9.80665  # standard gravity, m/s^2
 _SENSORS = {
     "g": ("accelerometer", "accel", "m_s2", G),
     "m/s2": ("accelerometer", "accel", "m_s2", 1.0),
-    "deg/s": ("gyroscope", "gyro", "rad_s", math.pi / 180),
+    "deg/s": ("gyroscope", "gyro", "rad_s", DEG),
     "rad/s": ("gyroscope", "gyro", "rad_s", 1.0),
     "t": ("magnetometer", "mag", "T", 1.0),
     "ut": ("magnetometer", "mag", "T", 1e-6),

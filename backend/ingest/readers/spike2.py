@@ -7,7 +7,6 @@ raw header and are converted here (degrees -> rad, rpm -> rad/s).
 
 from __future__ import annotations
 
-import math
 import os
 import re
 import tempfile
@@ -19,10 +18,11 @@ import pandas as pd
 from backend.ingest.errors import IngestError
 from backend.ingest.parsed import TIME, ParsedRecording, check_time, make_stream
 from backend.ingest.registry import Reader, register
+from worker.sim.units import DEG, RPM
 
 _UNIT = {
-    "deg": ("rad", math.pi / 180),
-    "rpm": ("rad_s", 2 * math.pi / 60),
+    "deg": ("rad", DEG),
+    "rpm": ("rad_s", RPM),
     "watts": ("W", 1.0),
     "w": ("W", 1.0),
     "n": ("N", 1.0),

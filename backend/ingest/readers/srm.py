@@ -13,7 +13,6 @@ Note: .srm stores recording-interval averages, never the 200 Hz ergometer torque
 from __future__ import annotations
 
 import datetime as dt
-import math
 import struct
 
 import numpy as np
@@ -23,8 +22,8 @@ from backend.ingest.errors import IngestError
 from backend.ingest.parsed import TIME, ParsedRecording, check_time, make_stream
 from backend.ingest.readers.table import decode_text
 from backend.ingest.registry import Reader, register
+from worker.sim.units import KMH, PER_MINUTE, RPM
 
-RPM = 2 * math.pi / 60
 _V7 = np.dtype(
     [("pwr", "<u2"), ("cad", "u1"), ("hr", "u1"), ("spd", "<i4"), ("alt", "<i4"), ("temp", "<i2")]
 )
@@ -85,7 +84,7 @@ def _read(data: bytes, file: str) -> ParsedRecording:
         ps = arr["ps"].astype(np.int64)
         kph = (((ps[:, 1] & 0xF0) << 3) | (ps[:, 0] & 0x7F)) * 3.0 / 26.0
         watts = (ps[:, 1] & 0x0F) | (ps[:, 2] << 4)
-        speed = kph / 3.6
+        speed = kph * KMH
         alt = temp = None
     else:
         watts = arr["pwr"].astype(float)
@@ -113,7 +112,7 @@ def _read(data: bytes, file: str) -> ParsedRecording:
         TIME: t,
         "power_W": watts.astype(float),
         "cadence_rad_s": arr["cad"] * RPM,
-        "heart_rate_hz": arr["hr"] / 60.0,
+        "heart_rate_hz": arr["hr"] * PER_MINUTE,
         "speed_m_s": speed,
     }
     if alt is not None:

@@ -7,7 +7,6 @@ set of units, converted once to SI here (deg -> rad, g -> m/s^2, rpm -> rad/s).
 
 from __future__ import annotations
 
-import math
 import re
 from dataclasses import dataclass
 
@@ -26,8 +25,8 @@ from backend.ingest.parsed import (
 from backend.ingest.readers.imu import G, axis_quality
 from backend.ingest.readers.table import decode_text, numeric, read_table
 from backend.ingest.registry import Reader, register
+from worker.sim.units import DEG
 
-DEG = math.pi / 180
 # quantity -> {unit suffix in the file: factor to SI}; SI column = f"{quantity}_{si}"
 UNITS: dict[str, tuple[str, dict[str, float]]] = {
     "time": ("s", {"s": 1.0, "ms": 1e-3}),

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import xml.etree.ElementTree as ET
 
 import numpy as np
@@ -17,8 +16,7 @@ from backend.ingest.parsed import (
     merge_duplicate_times,
 )
 from backend.ingest.registry import Reader, register
-
-RPM = 2 * math.pi / 60
+from worker.sim.units import PER_MINUTE, RPM
 
 
 def _local(tag: str) -> str:
@@ -78,7 +76,7 @@ def _read(data: bytes, file: str) -> ParsedRecording:
     for src, col, k in (
         ("Watts", "power_W", 1.0),
         ("Cadence", "cadence_rad_s", RPM),
-        ("HeartRateBpm", "heart_rate_hz", 1 / 60),
+        ("HeartRateBpm", "heart_rate_hz", PER_MINUTE),
         ("Speed", "speed_m_s", 1.0),
         ("DistanceMeters", "distance_m", 1.0),
         ("AltitudeMeters", "altitude_m", 1.0),
