@@ -13,6 +13,7 @@ import os
 import re
 import tempfile
 from collections.abc import Iterable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import BinaryIO
 
@@ -42,7 +43,20 @@ def result_dir(files_dir: Path, team_id: int, job_id: int) -> Path:
     return files_dir / "results" / str(team_id) / str(job_id)
 
 
-def spool_upload(src: BinaryIO, files_dir: Path, limit: int) -> tuple[Path, str, int]:
+@dataclass(frozen=True)
+class Spooled:
+    """An upload copied to a temporary file, with what it was called and claimed to be."""
+
+    path: Path
+    sha256: str
+    size: int
+    filename: str
+    content_type: str
+
+
+def spool_upload(
+    src: BinaryIO, files_dir: Path, limit: int, filename: str, content_type: str
+) -> Spooled:
     """Copy an upload to a temp file in chunks, hashing as it goes; refuse past `limit`."""
     tmp_dir = files_dir / "tmp"
     tmp_dir.mkdir(parents=True, exist_ok=True)
@@ -59,7 +73,7 @@ def spool_upload(src: BinaryIO, files_dir: Path, limit: int) -> tuple[Path, str,
     except BaseException:
         Path(name).unlink(missing_ok=True)
         raise
-    return Path(name), digest.hexdigest(), size
+    return Spooled(Path(name), digest.hexdigest(), size, filename, content_type)
 
 
 def remove_all(paths: Iterable[Path]) -> None:

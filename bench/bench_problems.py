@@ -31,6 +31,7 @@ from worker.problems import (  # noqa: E402
     ErgometerTrackingSettings,
     SolverSettings,
     StandingStartSettings,
+    run,
 )
 from worker.problems import ergometer_predictive as ep  # noqa: E402
 from worker.problems import ergometer_tracking as et  # noqa: E402
@@ -112,7 +113,7 @@ def bench_predictive(args):
     if args.model:
         s.model = args.model
     t = time.perf_counter()
-    pr = ep.run(s, progress_printer("ergometer"))
+    pr = run(ep.PROBLEM, s, progress_printer("ergometer"))
     wall = time.perf_counter() - t
     report("ergometer predictive (Sec. 4.3.2, 5.5 s)", pr, wall)
     m = pr.summary
@@ -135,12 +136,15 @@ def bench_predictive(args):
 def bench_standing(args):
     s = StandingStartSettings(solver=solver_settings(args, 100, 2))
     t = time.perf_counter()
-    pr = ss.run(s, progress_printer("standing"))
+    pr = run(ss.PROBLEM, s, progress_printer("standing"))
     wall = time.perf_counter() - t
     report("standing start (Sec. 5.2.1, 1 s + 4 s)", pr, wall)
     m = pr.summary
     print(f"  distance at {m['duration']:.1f} s: {m['distance']:.2f} m")
-    print(f"  final speed {m['final_speed']:.2f} m/s")
+    print(
+        f"  speed at release (rider + bicycle centre of mass) {m['release_speed']:.2f} m/s, "
+        f"final (bicycle) {m['final_speed']:.2f} m/s"
+    )
     print(f"  initial crank angle {m['initial_crank_angle_deg']:.1f} deg (thesis 83)")
     print(
         f"  pre-launch hips rock back {m['prelaunch_hip_rock_back']}, forward at release "
@@ -168,7 +172,7 @@ def bench_tracking(args):
         pred = ErgometerPredictiveSettings(
             model="ergometer-free-minimal", solver=solver_settings(args, 50, 3)
         )
-        ppr = ep.run(pred, progress_printer("synthetic predictive"))
+        ppr = run(ep.PROBLEM, pred, progress_printer("synthetic predictive"))
         if args.out:
             ppr.save(Path(args.out) / "tracking-source")
     tf = ppr.summary["final_crank_angle"]
@@ -176,7 +180,7 @@ def bench_tracking(args):
     trial = et.synthetic_trial(ppr, hip_offset=0.0)
     ts = ErgometerTrackingSettings(trial=trial, solver=solver_settings(args, 100, 2))
     t = time.perf_counter()
-    pr = et.run(ts, progress_printer("tracking"))
+    pr = run(et.PROBLEM, ts, progress_printer("tracking"))
     wall = time.perf_counter() - t
     report("ergometer tracking, synthetic trial (Sec. 4.2.2)", pr, wall)
     m = pr.summary

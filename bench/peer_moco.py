@@ -105,9 +105,9 @@ def cpu_seconds() -> float:
 # --------------------------------------------------------------------------- shared problem
 def make_spec(args) -> dict:
     """Every number of the simplified problem, from StartLab's model defaults (JSON-able)."""
+    from worker.problems.contract import ErgometerPredictiveSettings
     from worker.problems.ergometer_predictive import ergometer_guess
     from worker.problems.phase import torque_bound
-    from worker.problems.settings import ErgometerPredictiveSettings
     from worker.sim import build_model
     from worker.sim.cyclist import FOOT_COM_IN_FOOT, PEDAL_IN_FOOT
     from worker.sim.multibody import GRAVITY
@@ -118,7 +118,7 @@ def make_spec(args) -> dict:
     model = build_model("ergometer", athlete, bike)
     t_model = time.perf_counter() - t0
     p = model.param(crank_inertia=s.crank_inertia, crank_load=0.0, passive_scale=0.0)
-    segs = athlete.segments()
+    segs = athlete.segment_parameters()
     q0 = np.asarray(model.q_default, float)
     T = float(args.duration)
     g = ergometer_guess(model, p, T, float(q0[0]), args.guess_final_angle, n_t=201)

@@ -16,8 +16,8 @@ def test_api_process_never_imports_casadi():
         "import tempfile\n"
         "create_app(make_settings(DATA_DIR=tempfile.mkdtemp()))\n"
         "import backend.ingest.readers, backend.jobs.service, backend.compare.service\n"
-        "bad = [m for m in ('casadi', 'worker.ocp', 'worker.sim.models', 'worker.problems.runner')\n"
-        "       if m in sys.modules]\n"
+        "heavy = ('casadi', 'worker.ocp', 'worker.sim.models', 'worker.problems.runner')\n"
+        "bad = [m for m in heavy if m in sys.modules]\n"
         "assert not bad, bad\n"
     )
     r = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True)
@@ -25,10 +25,10 @@ def test_api_process_never_imports_casadi():
 
 
 def test_worker_handlers_match_api_job_kinds():
-    from backend.jobs.kinds import JOB_KINDS
     from worker.jobs.handlers import HANDLERS
+    from worker.problems.contract import JOB_KINDS, SWEEP
 
-    assert set(HANDLERS) == set(JOB_KINDS)
+    assert set(HANDLERS) == set(JOB_KINDS) - {SWEEP}  # a sweep runs as its points' jobs
 
 
 def test_a_request_commits_before_its_response_is_sent(app, client, coach, deployment):

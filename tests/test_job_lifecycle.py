@@ -57,7 +57,7 @@ def test_the_transition_table():
 
 
 def _job(db, team_id: int) -> Job:  # noqa: ANN001
-    return lifecycle.create(db, team_id=team_id, user_id=None, kind="nlp-demo", settings={})
+    return lifecycle.create(db, team_id=team_id, created_by=None, kind="nlp-demo", settings={})
 
 
 def test_an_illegal_transition_raises_and_changes_nothing(coach, deployment):

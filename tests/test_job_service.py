@@ -46,7 +46,7 @@ def test_queued_job_cancels_at_once_and_finished_job_cannot(client, coach, deplo
     from backend.jobs.lifecycle import create as create_job
 
     with session_scope(deployment.effective_database_url) as db:  # queued, never sent
-        job = create_job(db, team_id=coach.team_id, user_id=None, kind="nlp-demo", settings={})
+        job = create_job(db, team_id=coach.team_id, created_by=None, kind="nlp-demo", settings={})
         jid = job.id
     r = client.post(f"/api/jobs/{jid}/cancel", headers=coach.headers)
     assert r.status_code == 200 and r.json()["status"] == "cancelled"

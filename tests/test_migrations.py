@@ -87,3 +87,48 @@ def test_server_refuses_to_start_on_outdated_schema(tmp_path):
     s = make_settings(DATA_DIR=str(tmp_path), DATABASE_URL=url, STARTLAB_ENV="dev")
     with pytest.raises(SchemaOutdated), TestClient(create_app(s)):
         pass
+
+
+def test_a_database_with_data_upgrades_without_loss(empty_db):
+    """Jobs stored before the settings contract carried the simulation's athlete as
+    {overrides, strength_left, strength_right, c1_overrides}; the upgrade rewrites them into
+    the record's shape, loses nothing, and the downgrade gives them back."""
+    from backend.db.engine import session_scope
+    from backend.db.models import Job, JobStatus, Team
+    from worker.problems.contract import ErgometerPredictiveSettings
+
+    old = {
+        "sex": "female",
+        "height_m": 1.7,
+        "mass_kg": 64.0,
+        "overrides": {"thigh": {"length": 0.42}},
+        "strength_left": {"knee": 0.9},
+        "strength_right": {},
+        "c1_overrides": {"hip_ext": 300.0},
+    }
+    upgrade(empty_db, "0003")
+    with session_scope(empty_db) as db:
+        team = Team(name="T")
+        db.add(team)
+        db.flush()
+        for settings in (
+            {"duration": 2.0, "athlete": old},
+            {"kind": "x", "base": {"athlete": old}},
+        ):
+            db.add(Job(team_id=team.id, kind="k", status=JobStatus.queued, settings=settings))
+    upgrade(empty_db)
+    with session_scope(empty_db) as db:
+        single, sweep = (j.settings for j in db.query(Job).order_by(Job.id))
+    new = {
+        "sex": "female",
+        "height_m": 1.7,
+        "mass_kg": 64.0,
+        "segments": {"thigh": {"length": 0.42}},
+        "strength": {"left": {"knee": 0.9}, "right": {}, "c1": {"hip_ext": 300.0}},
+    }
+    assert single == {"duration": 2.0, "athlete": new} and sweep["base"]["athlete"] == new
+    ErgometerPredictiveSettings.model_validate(single)  # the worker runs it
+    downgrade(empty_db, "0003")
+    with session_scope(empty_db) as db:
+        single, sweep = (j.settings for j in db.query(Job).order_by(Job.id))
+    assert single["athlete"] == old and sweep["base"]["athlete"] == old

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import pytest
 
-from worker.problems.contract.ipopt import IpoptNumericOptions, ipopt_options
+from worker.problems.contract.ipopt import IpoptNumericOptions
 
 # Options that name a file, a library, a plug-in or only print: each could write or load
 # anything as the worker's user (root in the image).
@@ -112,7 +112,9 @@ def test_the_worker_refuses_them_too(tmp_path, option):
 
     target = tmp_path / "ipopt.log"
     value = str(target) if option == "output_file" else DANGEROUS[option]
-    with pytest.raises(ValueError, match=f"ipopt_extra.{option}: not an allowed IPOPT option"):
+    with pytest.raises(
+        ValueError, match=rf"ipopt_extra.{option}\n  Extra inputs are not permitted"
+    ):
         SolverSettings(ipopt_extra={option: value})
     raw = {"duration": 1.0, "solver": {"mesh": 4, "max_meshes": 1, "ipopt_extra": {option: value}}}
     with pytest.raises(ValueError, match=option):
@@ -131,4 +133,4 @@ def test_every_allowed_option_is_a_bounded_number_or_a_closed_choice():
         assert value["type"] in ("number", "integer"), name
         assert {"minimum", "exclusiveMinimum"} & set(value), f"{name}: no lower bound"
         assert {"maximum", "exclusiveMaximum"} & set(value), f"{name}: no upper bound"
-    assert ipopt_options({"mu_max": 1.0}) == {"mu_max": 1.0}
+    assert IpoptNumericOptions(mu_max=1.0).model_dump(exclude_none=True) == {"mu_max": 1.0}

@@ -1,63 +1,64 @@
-"""Athletes: anthropometrics and strength overrides, scoped to the caller's team."""
+"""Athletes: anthropometrics, measured segments and per-side strength, scoped to the caller's
+team; every record is checked against the settings contract the simulations use."""
 
 from __future__ import annotations
 
 from typing import Annotated
 
 from fastapi import APIRouter, Query, status
+from pydantic import ValidationError
 from sqlalchemy import func
 
+from backend.athletes import service
 from backend.athletes.schemas import AthleteIn, AthleteOut, AthletePatch
 from backend.db.models import Athlete
 from backend.http.deps import DB, CurrentUser, get_owned, scoped
-from backend.http.pagination import Page, paginate
+from backend.http.errors import invalid_request
+from backend.http.pagination import Page, PageParams, paginate
 
 router = APIRouter(prefix="/api/athletes", tags=["athletes"])
 
 
 @router.post("", response_model=AthleteOut, status_code=status.HTTP_201_CREATED)
-def create_athlete(body: AthleteIn, user: CurrentUser, db: DB) -> Athlete:
-    athlete = Athlete(team_id=user.team_id, **body.model_dump(exclude_none=True))
+def create_athlete(body: AthleteIn, user: CurrentUser, db: DB) -> AthleteOut:
+    athlete = Athlete(team_id=user.team_id, **body.body())
     db.add(athlete)
     db.flush()
-    return athlete
+    return service.out(athlete)
 
 
 @router.get("", response_model=Page[AthleteOut])
 def list_athletes(
     user: CurrentUser,
     db: DB,
-    limit: Annotated[int, Query(ge=1, le=200)] = 50,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    page: PageParams,
     name: Annotated[str | None, Query(description="case-insensitive substring")] = None,
 ) -> dict:
     q = scoped(Athlete, user)
     if name:
         q = q.where(func.lower(Athlete.name).contains(name.lower()))
-    return paginate(db, q, Athlete.id, limit, offset)
+    found = paginate(db, q, Athlete.id, page)
+    found["items"] = [service.out(a) for a in found["items"]]
+    return found
 
 
 @router.get("/{athlete_id}", response_model=AthleteOut)
-def get_athlete(athlete_id: int, user: CurrentUser, db: DB) -> Athlete:
-    return get_owned(db, Athlete, athlete_id, user)
+def get_athlete(athlete_id: int, user: CurrentUser, db: DB) -> AthleteOut:
+    return service.out(get_owned(db, Athlete, athlete_id, user))
 
 
 @router.patch("/{athlete_id}", response_model=AthleteOut)
-def update_athlete(athlete_id: int, body: AthletePatch, user: CurrentUser, db: DB) -> Athlete:
+def update_athlete(athlete_id: int, body: AthletePatch, user: CurrentUser, db: DB) -> AthleteOut:
     athlete = get_owned(db, Athlete, athlete_id, user)
-    for key, value in body.model_dump(exclude_unset=True).items():
-        if key in ("segments", "strength") and value is not None:
-            value = _drop_none(value)
+    try:
+        record = service.merged(athlete, body)
+    except ValidationError as exc:
+        raise invalid_request(exc, ["body"]) from None
+    for key, value in record.body().items():
         setattr(athlete, key, value)
-    return athlete
+    return service.out(athlete)
 
 
 @router.delete("/{athlete_id}", status_code=status.HTTP_204_NO_CONTENT)
 def delete_athlete(athlete_id: int, user: CurrentUser, db: DB) -> None:
     db.delete(get_owned(db, Athlete, athlete_id, user))
-
-
-def _drop_none(value: dict) -> dict:
-    return {
-        k: _drop_none(v) if isinstance(v, dict) else v for k, v in value.items() if v is not None
-    }

@@ -1,86 +1,59 @@
-"""Bodies of the athlete routes (stable field names: clients rely on them)."""
+"""Bodies of the athlete routes. The record's body fields are the simulation's athlete
+(worker.sim.anthropometry.AthleteBody): one shape, one set of bounds."""
 
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Literal
+from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import ConfigDict, Field, model_validator
 
-from backend.athletes.service import SEGMENTS
-from backend.db.models import Sex
+from backend.http.bodies import RowOut, patch_of
+from worker.sim.anthropometry import AthleteBody
 
-Joint = Literal["hip", "knee", "ankle", "shoulder", "elbow", "wrist"]
-
-
-Segment = Literal[SEGMENTS]  # de Leva segment names (backend/jobs/athlete.py)
+REQUIRED = ("sex", "height_m", "mass_kg")
+NOTES_MAX = 10_000
 
 
-C1Group = Literal[
-    "hip_ext",
-    "hip_flex",
-    "knee_ext",
-    "knee_flex",
-    "ankle_plantar",
-    "ankle_dorsi",
-    "shoulder_flex",
-    "shoulder_ext",
-    "elbow_flex",
-    "elbow_ext",
-    "wrist_radial",
-    "wrist_ulnar",
-]
+class AthleteIn(AthleteBody):
+    """A new athlete: sex, height and mass are required; segments and strength optional."""
 
-
-class SegmentIn(BaseModel):
-    """Measured values replacing the scaled de Leva ones (SI: m, kg, m from the proximal
-    joint, kg·m² about the COM); any subset."""
-
-    model_config = ConfigDict(extra="forbid")
-    length: float | None = Field(None, gt=0, lt=1.5)
-    mass: float | None = Field(None, gt=0, lt=100)
-    com: float | None = Field(None, gt=0, lt=1.5)
-    inertia: float | None = Field(None, gt=0, lt=50)
-
-
-class StrengthIn(BaseModel):
-    """Per-side multipliers of the maximum joint torques (the measured athlete was
-    asymmetric, thesis Sec. 5.1.2) and per-group maximum isometric torques C1 (N·m,
-    Table 3.3; upper-limb values are for the lumped pair of arms)."""
-
-    model_config = ConfigDict(extra="forbid")
-    left: dict[Joint, float] = Field(default_factory=dict, examples=[{"knee": 0.92}])
-    right: dict[Joint, float] = Field(default_factory=dict)
-    c1: dict[C1Group, float] = Field(default_factory=dict, examples=[{"hip_ext": 400.0}])
-
-
-class AthleteIn(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-    name: str = Field(min_length=1, max_length=200, examples=["Cyclist X"])
-    sex: Sex
-    height_m: float = Field(gt=1.0, lt=2.5, examples=[1.83])
-    mass_kg: float = Field(gt=30, lt=200, examples=[90.0])
-    segments: dict[Segment, SegmentIn] = Field(
-        default_factory=dict,
-        description="measured overrides of de Leva segment values (e.g. from DXA), per segment",
-        examples=[{"thigh": {"length": 0.46, "mass": 11.2}}],
+    model_config = ConfigDict(
+        json_schema_extra=lambda schema: schema.update(
+            required=sorted({*schema.get("required", []), *REQUIRED, "name"})
+        )
     )
-    strength: StrengthIn = Field(default_factory=StrengthIn)
-    notes: str = ""
+    name: str = Field(min_length=1, max_length=200, examples=["Cyclist X"])
+    notes: str = Field("", max_length=NOTES_MAX)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _required(cls, data: Any) -> Any:
+        if isinstance(data, dict):
+            missing = [k for k in REQUIRED if k not in data]
+            if missing:
+                raise ValueError(f"missing {', '.join(missing)}")
+        return data
+
+    def body(self) -> dict[str, Any]:
+        """The columns of the athlete row."""
+        return self.model_dump(mode="json")
 
 
-class AthletePatch(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-    name: str | None = Field(None, min_length=1, max_length=200)
-    sex: Sex | None = None
-    height_m: float | None = Field(None, gt=1.0, lt=2.5)
-    mass_kg: float | None = Field(None, gt=30, lt=200)
-    segments: dict[Segment, SegmentIn] | None = None
-    strength: StrengthIn | None = None
-    notes: str | None = None
+class AthleteOut(RowOut):
+    """An athlete as stored. `problems` lists what the settings contract refuses in a record
+    stored before a bound existed (a simulation of it is refused until it is fixed)."""
 
-
-class AthleteOut(AthleteIn):
-    model_config = ConfigDict(from_attributes=True, extra="ignore")
-    id: int
+    name: str
+    sex: str
+    height_m: float
+    mass_kg: float
+    segments: dict[str, dict[str, float]]
+    strength: dict[str, dict[str, float]]
+    notes: str
     created_at: datetime
+    problems: list[str] = []
+
+
+# Any subset of the fields; the merged record is checked as a whole (athletes.service.merged).
+AthletePatch = patch_of(AthleteIn)

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 from datetime import datetime
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, Field
 
 from backend.db.models import Role
+from backend.http.bodies import Body, RowOut
 
 
 class LoginIn(BaseModel):
@@ -24,9 +25,7 @@ class ApiTokenIn(BaseModel):
     name: str = Field(min_length=1, max_length=200, examples=["analysis notebook"])
 
 
-class ApiTokenOut(BaseModel):
-    model_config = ConfigDict(from_attributes=True)
-    id: int
+class ApiTokenOut(RowOut):
     name: str
     created_at: datetime
     last_used_at: datetime | None
@@ -37,24 +36,19 @@ class ApiTokenCreated(ApiTokenOut):
     token: str = Field(description="shown once; store it now")
 
 
-class UserOut(BaseModel):
-    model_config = ConfigDict(from_attributes=True)
-    id: int
+class UserOut(RowOut):
     email: str
     name: str
     role: Role
     team_id: int
 
 
-class TeamOut(BaseModel):
-    model_config = ConfigDict(from_attributes=True)
-    id: int
+class TeamOut(RowOut):
     name: str
     members: list[UserOut] = []
 
 
-class CoachIn(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+class CoachIn(Body):
     email: str = Field(examples=["coach@team.org"])
     name: str = ""
     password: str = Field(min_length=8)

@@ -22,7 +22,7 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from backend.db.models import Recording, Stream, Trial
-from backend.ingest.compare import (
+from backend.ingest.correlation import (
     asymmetry_index,
     compare_on_crank_angle,
     crank_bin_stats,
@@ -35,17 +35,6 @@ from backend.ingest.goniometer import calibrate_session
 from backend.ingest.parsed import TIME, ParsedRecording
 from backend.ingest.parsed import ParsedStream as DataStream
 from backend.sync.service import SyncError
-
-JOINTS = (
-    "right_hip",
-    "left_hip",
-    "right_knee",
-    "left_knee",
-    "right_ankle",
-    "left_ankle",
-    "elbow",
-    "wrist",
-)
 
 
 class _Trial:

@@ -96,16 +96,12 @@ def import_synthetic_trial(
         count = 0
         for path in sorted(tmp.glob("*.csv")):
             with path.open("rb") as fh:
-                spooled, sha, size = spool_upload(fh, files_dir, limit=1 << 30)
+                upload = spool_upload(fh, files_dir, 1 << 30, path.name, "text/csv")
             import_recording(
                 db,
                 user=user,
                 trial=trial,
-                spooled=spooled,
-                sha256=sha,
-                size=size,
-                filename=path.name,
-                content_type="text/csv",
+                upload=upload,
                 device_kind=None,
                 files_dir=files_dir,
                 max_bytes=1 << 30,

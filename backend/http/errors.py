@@ -7,6 +7,7 @@ from typing import Any
 from fastapi import FastAPI, HTTPException, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from pydantic import ValidationError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 PROBLEM_JSON = "application/problem+json"
@@ -28,6 +29,39 @@ class ApiProblem(HTTPException):
         self.extra = extra
 
 
+def _message(msg: str) -> str:
+    return msg.removeprefix("Value error, ")
+
+
+def validation_errors(errors: list[dict[str, Any]], prefix: list, tag: Any = None) -> list[dict]:
+    """Errors with their path in the request; `tag` (a discriminated union's, e.g. the job
+    kind) is dropped from the path, which then reads as the request's own field names."""
+    out = []
+    for e in errors:
+        loc = list(e.get("loc", ()))
+        if tag is not None and len(loc) > 1 and loc[1] == tag:
+            del loc[1]
+        out.append(
+            {"loc": [*prefix, *loc], "msg": _message(e.get("msg", "")), "type": e.get("type", "")}
+        )
+    return out
+
+
+def problem_of(errors: list[dict], title: str = "Invalid request") -> ApiProblem:
+    """A 422 whose detail names the first offending field by its path."""
+    first = errors[0] if errors else {"loc": [], "msg": ""}
+    where = ".".join(str(p) for p in first["loc"])
+    return ApiProblem(
+        422, title, f"{where}: {first['msg']}" if where else first["msg"], errors=errors
+    )
+
+
+def invalid_request(
+    exc: ValidationError, prefix: list, title: str = "Invalid request"
+) -> ApiProblem:
+    return problem_of(validation_errors(exc.errors(), prefix), title)
+
+
 def install(app: FastAPI) -> None:
     @app.exception_handler(ApiProblem)
     async def _api_problem(_req: Request, exc: ApiProblem) -> JSONResponse:
@@ -42,10 +76,7 @@ def install(app: FastAPI) -> None:
 
     @app.exception_handler(RequestValidationError)
     async def _validation(_req: Request, exc: RequestValidationError) -> JSONResponse:
-        errors = [
-            {"loc": list(e.get("loc", ())), "msg": e.get("msg", ""), "type": e.get("type", "")}
-            for e in exc.errors()
-        ]
-        first = errors[0] if errors else {"loc": [], "msg": ""}
-        where = ".".join(str(p) for p in first["loc"])
-        return problem(422, "Invalid request", f"{where}: {first['msg']}", errors=errors)
+        body = exc.body if isinstance(exc.body, dict) else {}
+        errors = validation_errors(exc.errors(), [], tag=body.get("kind"))
+        p = problem_of(errors)
+        return problem(p.status_code, p.title, str(p.detail), None, **p.extra)

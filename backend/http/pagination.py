@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
-from typing import Generic, TypeVar
+from dataclasses import dataclass
+from typing import Annotated, Generic, TypeVar
 
+from fastapi import Depends, Query
 from pydantic import BaseModel
 from sqlalchemy import Select, func, select
 from sqlalchemy.orm import Session
@@ -18,8 +20,19 @@ class Page(BaseModel, Generic[T]):
     offset: int
 
 
-def paginate(db: Session, q: Select, order: object, limit: int, offset: int) -> dict:
+@dataclass
+class PageQuery:
+    """`?limit=&offset=` of a list endpoint."""
+
+    limit: int = Query(50, ge=1, le=200)
+    offset: int = Query(0, ge=0)
+
+
+PageParams = Annotated[PageQuery, Depends()]
+
+
+def paginate(db: Session, q: Select, order: object, page: PageQuery) -> dict:
     """One page of `q` (total counted over the whole filtered query)."""
     total = db.scalar(select(func.count()).select_from(q.subquery())) or 0
-    items = list(db.scalars(q.order_by(order).limit(limit).offset(offset)))
-    return {"items": items, "total": total, "limit": limit, "offset": offset}
+    items = list(db.scalars(q.order_by(order).limit(page.limit).offset(page.offset)))
+    return {"items": items, "total": total, "limit": page.limit, "offset": page.offset}

@@ -44,8 +44,3 @@ def ergometer_power(torque: ParsedStream, crank_events: ParsedStream) -> pd.Data
             "power_W": tq * omega,
         }
     )
-
-
-def crank_torque_from_tangential(tangential_N: np.ndarray, crank_length_m: float) -> np.ndarray:
-    """Torque of one crank from the pedal force tangential to the crank circle."""
-    return np.asarray(tangential_N) * crank_length_m

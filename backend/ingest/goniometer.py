@@ -12,19 +12,7 @@ import pandas as pd
 
 from backend.ingest.errors import IngestError
 from backend.ingest.parsed import TIME, ParsedRecording, ParsedStream
-
-JOINTS = (
-    "right_hip",
-    "left_hip",
-    "right_knee",
-    "left_knee",
-    "right_ankle",
-    "left_ankle",
-    "right_elbow",
-    "left_elbow",
-    "right_wrist",
-    "left_wrist",
-)
+from worker.sim.names import MEASURED_JOINTS
 
 
 @dataclass
@@ -58,8 +46,8 @@ def parse_joint_map(text: str, file: str = "joint map") -> dict[str, str]:
                 expected="channel=joint pairs separated by ';'",
             )
         ch, joint = (s.strip() for s in item.split("=", 1))
-        if joint not in JOINTS:
-            raise IngestError(file, f"unknown joint '{joint}'", expected=", ".join(JOINTS))
+        if joint not in MEASURED_JOINTS:
+            raise IngestError(file, f"unknown joint '{joint}'", expected=", ".join(MEASURED_JOINTS))
         out[ch] = joint
     return out
 

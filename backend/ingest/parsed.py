@@ -1,7 +1,7 @@
 """Common parsed-recording structure returned by every reader.
 
 Each ``ParsedStream`` keeps its samples on the device's own clock (``time_s``); sync produces
-offsets per stream (``backend.ingest.sync``) and never rewrites these frames.
+offsets per stream (``backend.ingest.clocks``) and never rewrites these frames.
 Column names carry SI units (``crank_torque_Nm``, ``cadence_rad_s``, ``accel_x_m_s2``);
 degrees and rpm exist only in files and are converted once by the readers.
 """
@@ -97,16 +97,7 @@ def check_time(
     """
     if len(t) == 0:
         raise IngestError(file, "no data rows", expected="at least 2 samples")
-    bad = ~np.isfinite(t)
-    if bad.any():
-        i = int(np.argmax(bad))
-        raise IngestError(
-            file,
-            "time is missing or not a number",
-            column=column,
-            row=i + row_offset,
-            expected="a finite time in seconds on every row",
-        )
+    _refuse_non_finite(file, t, column, row_offset, "time", "a finite time in seconds")
     if len(t) < 2:
         raise IngestError(file, "only one sample", expected="at least 2 samples")
     dt = np.diff(t)
@@ -138,17 +129,21 @@ def check_time(
 def check_finite(file: str, df: pd.DataFrame, columns: list[str], *, row_offset: int = 1) -> None:
     """Raise IngestError naming the first NaN/inf cell among ``columns``."""
     for c in columns:
-        v = df[c].to_numpy(dtype=float)
-        bad = ~np.isfinite(v)
-        if bad.any():
-            i = int(np.argmax(bad))
-            raise IngestError(
-                file,
-                "value is missing or not a number",
-                column=c,
-                row=i + row_offset,
-                expected="a number on every row",
-            )
+        _refuse_non_finite(file, df[c].to_numpy(dtype=float), c, row_offset, "value", "a number")
+
+
+def _refuse_non_finite(
+    file: str, v: np.ndarray, column: str, row_offset: int, what: str, want: str
+) -> None:
+    bad = ~np.isfinite(v)
+    if bad.any():
+        raise IngestError(
+            file,
+            f"{what} is missing or not a number",
+            column=column,
+            row=int(np.argmax(bad)) + row_offset,
+            expected=f"{want} on every row",
+        )
 
 
 def merge_duplicate_times(

@@ -19,8 +19,7 @@ from dataclasses import replace
 import numpy as np
 import pandas as pd
 
-from backend.ingest.parsed import ParsedRecording, ParsedStream
-from backend.ingest.sync import (
+from backend.ingest.clocks import (
     NotSynchronisable,
     TrialClocks,
     cadence_from_events,
@@ -31,6 +30,7 @@ from backend.ingest.sync import (
     sync_mocap_to_crank,
     with_reference_clock,
 )
+from backend.ingest.parsed import ParsedRecording, ParsedStream
 
 
 def accel_stream(rec: ParsedRecording) -> ParsedStream | None:

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from worker.sim.names import MEASURED_JOINTS
 from worker.sim.units import RPM
 
 G = 9.80665
@@ -48,6 +49,7 @@ GONIO_JOINTS = [
     "right_elbow",
     "right_wrist",
 ]
+assert set(GONIO_JOINTS) <= set(MEASURED_JOINTS)
 
 # device -> (nominal rate Hz, clock offset s, drift) ; the crank IMU defines the trial clock
 DEFAULT_CLOCKS = {

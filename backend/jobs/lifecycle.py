@@ -46,30 +46,10 @@ def add_event(db: Session, job: Job, kind: str, data: dict[str, Any]) -> None:
     db.add(JobEvent(team_id=job.team_id, job_id=job.id, kind=kind, data=data))
 
 
-def create(
-    db: Session,
-    *,
-    team_id: int,
-    user_id: int | None,
-    kind: str,
-    settings: dict[str, Any],
-    athlete_id: int | None = None,
-    trial_id: int | None = None,
-    idempotency_key: str | None = None,
-    parent_id: int | None = None,
-) -> Job:
-    """A new job row, queued, with its first status event (flushed: it has an id)."""
-    job = Job(
-        team_id=team_id,
-        created_by=user_id,
-        kind=kind,
-        settings=settings,
-        athlete_id=athlete_id,
-        trial_id=trial_id,
-        idempotency_key=idempotency_key,
-        parent_id=parent_id,
-        status=Q,
-    )
+def create(db: Session, **columns: Any) -> Job:
+    """A new job row (columns of `Job`: team_id, kind, settings, created_by, athlete_id, ...),
+    queued, with its first status event; flushed, so it has an id."""
+    job = Job(**columns, status=Q)
     db.add(job)
     db.flush()
     add_event(db, job, "status", {"status": Q.value})

@@ -4,16 +4,16 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Header, Query, Request, Response, status
+from fastapi import APIRouter, Body, Header, Query, Request, Response, status
 from fastapi.responses import StreamingResponse
 from sqlalchemy import select
 
 from backend.db.models import Job, JobEvent, JobStatus, Result
 from backend.http.deps import DB, AppSettings, CurrentUser, get_owned, scoped
-from backend.http.pagination import Page, paginate
+from backend.http.pagination import Page, PageParams, paginate
 from backend.jobs import service
 from backend.jobs.events import job_event_stream
-from backend.jobs.schemas import JobEventOut, JobIn, JobOut
+from backend.jobs.schemas import EXAMPLES, JobEventOut, JobIn, JobOut
 
 router = APIRouter(prefix="/api/jobs", tags=["jobs"])
 
@@ -28,7 +28,7 @@ def _out(db: DB, job: Job) -> JobOut:
 
 @router.post("", response_model=JobOut, status_code=status.HTTP_202_ACCEPTED)
 def submit_job(
-    body: JobIn,
+    body: Annotated[JobIn, Body(openapi_examples={e["kind"]: {"value": e} for e in EXAMPLES})],
     request: Request,
     response: Response,
     user: CurrentUser,
@@ -62,8 +62,7 @@ def sweep_children(job_id: int, user: CurrentUser, db: DB) -> list[JobOut]:
 def list_jobs(
     user: CurrentUser,
     db: DB,
-    limit: Annotated[int, Query(ge=1, le=200)] = 50,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    page: PageParams,
     status_: Annotated[JobStatus | None, Query(alias="status")] = None,
     kind: str | None = None,
 ) -> dict:
@@ -72,9 +71,9 @@ def list_jobs(
         q = q.where(Job.status == status_)
     if kind:
         q = q.where(Job.kind == kind)
-    page = paginate(db, q, Job.id.desc(), limit, offset)
-    page["items"] = [_out(db, j) for j in page["items"]]
-    return page
+    found = paginate(db, q, Job.id.desc(), page)
+    found["items"] = [_out(db, j) for j in found["items"]]
+    return found
 
 
 @router.get("/{job_id}", response_model=JobOut)

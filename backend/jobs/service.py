@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from celery import Celery
-from pydantic import ValidationError
+from pydantic import BaseModel, ValidationError
 from sqlalchemy import select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
@@ -19,13 +19,12 @@ from backend.athletes.service import athlete_settings
 from backend.db.engine import session_scope
 from backend.db.models import Athlete, Job, JobStatus, Trial, User
 from backend.http.deps import get_owned
-from backend.http.errors import ApiProblem
+from backend.http.errors import ApiProblem, invalid_request
 from backend.jobs import lifecycle
-from backend.jobs.kinds import JOB_KINDS, SIMULATION_KINDS, clean_settings
-from backend.jobs.schemas import JobIn
-from backend.jobs.sweep import SWEEP, SweepSettings, expand, start_sweep
+from backend.jobs.sweep import start_sweep
 from backend.settings import Settings
 from backend.taskqueue import send_group, send_job
+from worker.problems.contract import SIMULATIONS, SWEEP, SweepSettings
 
 log = logging.getLogger(__name__)
 
@@ -34,7 +33,7 @@ log = logging.getLogger(__name__)
 class Prepared:
     """A validated submission: the job's settings, and for a sweep each grid point's."""
 
-    body: JobIn
+    body: Any  # one of backend.jobs.schemas.JOB_MODELS
     settings: dict[str, Any]
     children: list[dict[str, Any]] = field(default_factory=list)
 
@@ -43,86 +42,106 @@ def find_by_idempotency_key(db: Session, team_id: int, key: str) -> Job | None:
     return db.scalar(select(Job).where(Job.team_id == team_id, Job.idempotency_key == key))
 
 
-def invalid(exc: ValidationError, prefix: list) -> ApiProblem:
-    """A 422 naming the first offending field by its path in the request."""
-    errs = [{"loc": [*prefix, *e["loc"]], "msg": e["msg"]} for e in exc.errors()]
-    where = ".".join(str(p) for p in errs[0]["loc"])
-    return ApiProblem(422, "Invalid job settings", f"{where}: {errs[0]['msg']}", errors=errs)
-
-
-def prepare(db: Session, user: User, body: JobIn, settings: Settings) -> Prepared:
-    """Validate the settings of `body` and fill in what its athlete and trial supply."""
+def prepare(db: Session, user: User, body: Any, settings: Settings) -> Prepared:
+    """Fill in what the job's athlete and trial supply, and check the result against the
+    contract again (a stored athlete, the trial's signals). `body.settings` is already a
+    validated contract model."""
+    athlete = _athlete(db, user, body.athlete_id)
+    trial = get_owned(db, Trial, body.trial_id, user) if body.trial_id is not None else None
     if body.kind == SWEEP:
-        return _prepare_sweep(db, user, body)
-    if body.kind not in JOB_KINDS:
-        raise ApiProblem(
-            422,
-            "Unknown job kind",
-            f"kind {body.kind!r} is not one of {sorted([*JOB_KINDS, SWEEP])}",
-        )
-    try:
-        job_settings = clean_settings(body.kind, body.settings)
-    except ValidationError as exc:
-        raise invalid(exc, ["settings"]) from exc
-    athlete = _athlete(db, user, body)
-    if athlete is not None and body.kind in SIMULATION_KINDS:
-        if "athlete" in job_settings:
-            raise ApiProblem(
-                422, "Invalid job settings", "give athlete_id or settings.athlete, not both"
-            )
-        job_settings["athlete"] = athlete
-    if body.trial_id is not None:
-        trial = get_owned(db, Trial, body.trial_id, user)
-        if body.kind == "ergometer-tracking" and "trial" not in job_settings:
-            _add_tracking_trial(db, trial, settings, job_settings)
-    return Prepared(body, job_settings)
+        return _prepare_sweep(body, athlete)
+    s = body.settings
+    given = s.model_fields_set  # what the submitter wrote (revalidation sets every field)
+    if body.kind in SIMULATIONS:
+        s = _with_athlete(s, given, athlete, ["settings"])
+    if body.kind == "ergometer-tracking":
+        s = _with_trial(db, s, given, trial, settings)
+    return Prepared(body, s.model_dump(mode="json"))
 
 
-def _athlete(db: Session, user: User, body: JobIn) -> dict[str, Any] | None:
-    if body.athlete_id is None:
+def _athlete(db: Session, user: User, athlete_id: int | None) -> dict[str, Any] | None:
+    if athlete_id is None:
         return None
-    return athlete_settings(get_owned(db, Athlete, body.athlete_id, user))
-
-
-def _prepare_sweep(db: Session, user: User, body: JobIn) -> Prepared:
+    row = get_owned(db, Athlete, athlete_id, user)
     try:
-        sweep = SweepSettings.model_validate(body.settings)
+        return athlete_settings(row)
     except ValidationError as exc:
-        raise invalid(exc, ["settings"]) from exc
+        raise invalid_request(exc, [f"athlete {athlete_id}"], "Invalid athlete") from None
+
+
+def _revalidated(model: BaseModel, prefix: list, **changes: Any) -> BaseModel:
     try:
-        children = [child for _point, child in expand(sweep)]
+        return type(model).model_validate({**model.model_dump(), **changes})
     except ValidationError as exc:
-        raise invalid(exc, ["settings", "base"]) from exc
-    except ValueError as exc:
-        raise ApiProblem(422, "Invalid job settings", f"settings.grid: {exc}") from exc
-    athlete = _athlete(db, user, body)
-    if athlete is not None and sweep.kind in SIMULATION_KINDS:
-        for child in children:
-            child["athlete"] = athlete
-    if body.trial_id is not None:
-        get_owned(db, Trial, body.trial_id, user)
-    return Prepared(body, sweep.model_dump(mode="json"), children)
+        raise invalid_request(exc, prefix, "Invalid job settings") from None
 
 
-def _add_tracking_trial(db: Session, trial: Trial, settings: Settings, job_settings: dict) -> None:
-    """The measured trial a tracking job fits, from the trial's synchronised streams, and
-    the convention of its hip angle (unless the submitter chose one)."""
+def _with_athlete(s: BaseModel, given: set[str], athlete: dict | None, prefix: list):
+    if athlete is None:
+        return s
+    if "athlete" in given:
+        raise ApiProblem(
+            422, "Invalid job settings", "give athlete_id or settings.athlete, not both"
+        )
+    return _revalidated(s, prefix, athlete=athlete)
+
+
+def _with_trial(
+    db: Session, s: BaseModel, given: set[str], trial: Trial | None, settings: Settings
+) -> BaseModel:
+    """The measured trial a tracking job fits, from the trial's synchronised streams; its hip
+    angle is the thigh's from the vertical (ErgometerTrackingSettings.hip_reference)."""
     from backend.compare.service import TRACKING_HIP_REFERENCE, measured_signals, tracking_data
     from backend.sync.service import SyncError
 
+    if trial is None or "trial" in given:
+        if s.trial is None:
+            raise ApiProblem(
+                422,
+                "Invalid job settings",
+                "settings.trial: a tracking job needs the trial to fit: give trial_id or "
+                "settings.trial",
+            )
+        return s
+    if "hip_reference" in given and s.hip_reference != TRACKING_HIP_REFERENCE:
+        raise ApiProblem(
+            422,
+            "Invalid job settings",
+            f"settings.hip_reference: a measured trial's hip angle is from the "
+            f"{TRACKING_HIP_REFERENCE}; leave hip_reference out",
+        )
     try:
-        measured = measured_signals(db, trial, settings.files_dir)
-        job_settings["trial"] = tracking_data(measured, job_settings.get("duration"))
+        data = tracking_data(measured_signals(db, trial, settings.files_dir), s.duration)
     except SyncError as exc:
         raise ApiProblem(409, "Trial not ready for tracking", str(exc)) from None
-    job_settings.setdefault("hip_reference", TRACKING_HIP_REFERENCE)
+    return _revalidated(s, ["settings"], trial=data, hip_reference=TRACKING_HIP_REFERENCE)
+
+
+def _prepare_sweep(body: Any, athlete: dict | None) -> Prepared:
+    sweep = body.settings
+    children = []
+    for point, child in _expand(sweep):
+        if sweep.kind in SIMULATIONS:
+            given = child.model_fields_set
+            child = _with_athlete(child, given, athlete, ["settings", f"grid {point}"])
+        children.append(child.model_dump(mode="json"))
+    return Prepared(body, sweep.model_dump(mode="json"), children)
+
+
+def _expand(sweep: SweepSettings) -> list[tuple[dict, BaseModel]]:
+    try:
+        return sweep.expand()
+    except ValidationError as exc:
+        raise invalid_request(exc, ["settings", "base"], "Invalid job settings") from exc
+    except ValueError as exc:
+        raise ApiProblem(422, "Invalid job settings", f"settings.grid: {exc}") from exc
 
 
 def create_rows(db: Session, user: User, p: Prepared) -> tuple[Job, list[Job]]:
     """The job row (a sweep: the parent, running, and one queued child per grid point)."""
     common = {
         "team_id": user.team_id,
-        "user_id": user.id,
+        "created_by": user.id,
         "athlete_id": p.body.athlete_id,
         "trial_id": p.body.trial_id,
     }

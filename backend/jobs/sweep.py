@@ -9,21 +9,16 @@ the parent's status; the result is unique per job).
 
 from __future__ import annotations
 
-import copy
-import itertools
 from datetime import UTC, datetime
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from backend.db.models import Job, JobStatus, Result
 from backend.jobs import lifecycle
-from backend.jobs.kinds import JOB_KINDS, clean_settings
+from worker.problems.contract import SWEEP, SweepSettings
 
-SWEEP = "sweep"
-MAX_POINTS = 200
 # Summary fields copied from each child's result into the sweep table (when present).
 SUMMARY_FIELDS = (
     "objective",
@@ -38,61 +33,6 @@ SUMMARY_FIELDS = (
     "iterations",
     "max_abs_error",
 )
-
-
-class SweepSettings(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-    kind: str = Field(description="job kind of every grid point", examples=["standing-start"])
-    base: dict[str, Any] = Field(default_factory=dict, description="settings shared by all")
-    grid: dict[str, list[Any]] = Field(
-        description="setting -> values; dotted paths reach nested settings "
-        "(e.g. 'bicycle.crank_length', 'solver.mesh'); the grid is the Cartesian product",
-        examples=[{"initial_crank": [[1.0, 1.0], [1.2, 1.2]], "passive_scale": [0.8, 1.0]}],
-    )
-
-    @field_validator("kind")
-    @classmethod
-    def _kind(cls, v: str) -> str:
-        if v == SWEEP or v not in JOB_KINDS:
-            raise ValueError(f"must be one of {sorted(set(JOB_KINDS) - {SWEEP})}")
-        return v
-
-    @field_validator("grid")
-    @classmethod
-    def _grid(cls, v: dict[str, list[Any]]) -> dict[str, list[Any]]:
-        if not v or any(len(values) == 0 for values in v.values()):
-            raise ValueError("give at least one setting with at least one value")
-        n = 1
-        for values in v.values():
-            n *= len(values)
-        if n > MAX_POINTS:
-            raise ValueError(f"{n} grid points; at most {MAX_POINTS}")
-        return v
-
-
-def _set(d: dict[str, Any], path: str, value: Any) -> None:
-    keys = path.split(".")
-    for k in keys[:-1]:
-        d = d.setdefault(k, {})
-        if not isinstance(d, dict):
-            raise ValueError(f"{path}: {k} is not a group of settings")
-    d[keys[-1]] = value
-
-
-def expand(s: SweepSettings) -> list[tuple[dict[str, Any], dict[str, Any]]]:
-    """(grid point, validated child settings) for every point of the Cartesian product."""
-    points = []
-    for point in _grid_points(s):
-        child = copy.deepcopy(s.base)
-        for path, value in point.items():
-            _set(child, path, value)
-        points.append((point, clean_settings(s.kind, child)))
-    return points
-
-
-def _grid_points(s: SweepSettings) -> list[dict[str, Any]]:
-    names = list(s.grid)
-    return [dict(zip(names, v, strict=True)) for v in itertools.product(*s.grid.values())]
 
 
 def start_sweep(db: Session, parent: Job, n_points: int) -> None:
@@ -143,7 +83,7 @@ def complete_sweep_if_done(db: Session, parent_id: int) -> bool:
         for r in db.scalars(select(Result).where(Result.job_id.in_([c.id for c in children])))
     }
     # Children were created in expand() order, so ids line up with the grid points.
-    points = _grid_points(SweepSettings.model_validate(parent.settings))
+    points = SweepSettings.model_validate(parent.settings).points()
     rows = []
     for c, point in zip(children, points, strict=False):
         row: dict[str, Any] = {

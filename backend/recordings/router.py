@@ -58,7 +58,13 @@ def upload_recording(
     if declared > limit + MULTIPART_OVERHEAD:
         raise ApiProblem(413, "Upload too large", f"{filename}: larger than {limit} bytes")
     try:
-        spooled, sha256, size = spool_upload(file.file, settings.files_dir, limit)
+        upload = spool_upload(
+            file.file,
+            settings.files_dir,
+            limit,
+            filename,
+            file.content_type or "application/octet-stream",
+        )
     except TooLarge as exc:
         raise ApiProblem(413, "Upload too large", f"{filename}: {exc}") from exc
     try:
@@ -66,11 +72,7 @@ def upload_recording(
             db,
             user=user,
             trial=trial,
-            spooled=spooled,
-            sha256=sha256,
-            size=size,
-            filename=filename,
-            content_type=file.content_type or "application/octet-stream",
+            upload=upload,
             device_kind=device_kind or None,
             files_dir=settings.files_dir,
             max_bytes=limit,
@@ -90,7 +92,7 @@ def upload_recording(
         raise ApiProblem(422, "File not readable", str(exc), **info) from None
     except IntegrityError:  # a concurrent upload of the same bytes won the race
         db.rollback()
-        remove_all([raw_path(settings.files_dir, user.team_id, sha256)])
+        remove_all([raw_path(settings.files_dir, user.team_id, upload.sha256)])
         raise ApiProblem(409, "Duplicate upload", f"{filename} was uploaded concurrently") from None
     return out
 

@@ -5,12 +5,10 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict
+from backend.http.bodies import RowOut
 
 
-class StreamOut(BaseModel):
-    model_config = ConfigDict(from_attributes=True)
-    id: int
+class StreamOut(RowOut):
     recording_id: int
     trial_id: int
     name: str
@@ -24,9 +22,7 @@ class StreamOut(BaseModel):
     sync_override: bool
 
 
-class RecordingOut(BaseModel):
-    model_config = ConfigDict(from_attributes=True)
-    id: int
+class RecordingOut(RowOut):
     trial_id: int
     device_kind: str
     original_filename: str

@@ -17,7 +17,7 @@ from sqlalchemy.orm import Session
 from backend.db.models import Recording, Stream, Trial, User
 from backend.ingest import IngestError, ParsedRecording, read_recording
 from backend.ingest.parsed import TIME
-from backend.storage import raw_path, remove_all, safe_name, stream_dir
+from backend.storage import Spooled, raw_path, remove_all, safe_name, stream_dir
 
 
 @dataclass
@@ -72,16 +72,13 @@ def import_recording(
     *,
     user: User,
     trial: Trial,
-    spooled: Path,
-    sha256: str,
-    size: int,
-    filename: str,
-    content_type: str,
+    upload: Spooled,
     device_kind: str | None,
     files_dir: Path,
     max_bytes: int,
 ) -> Recording:
-    """Parse and store `spooled` (consumed: moved or deleted). Raises IngestError/Duplicate."""
+    """Parse and store `upload` (consumed: moved or deleted). Raises IngestError/Duplicate."""
+    spooled, sha256 = upload.path, upload.sha256
     written: list[Path] = []
     try:
         existing = db.scalar(
@@ -89,7 +86,7 @@ def import_recording(
         )
         if existing is not None:
             raise Duplicate(existing)
-        parsed = read_recording(spooled, filename, device_kind, max_bytes=max_bytes)
+        parsed = read_recording(spooled, upload.filename, device_kind, max_bytes=max_bytes)
         raw = raw_path(files_dir, user.team_id, sha256)
         raw.parent.mkdir(parents=True, exist_ok=True)
         shutil.move(spooled, raw)
@@ -98,11 +95,11 @@ def import_recording(
             team_id=user.team_id,
             trial_id=trial.id,
             device_kind=parsed.device_kind,
-            original_filename=filename,
+            original_filename=upload.filename,
             sha256=sha256,
-            size_bytes=size,
+            size_bytes=upload.size,
             storage_path=str(raw.relative_to(files_dir)),
-            content_type=content_type,
+            content_type=upload.content_type,
             validation=validation_report(parsed),
             uploaded_by=user.id,
         )

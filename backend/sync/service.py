@@ -17,8 +17,8 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from backend.db.models import Recording, Stream, Trial
+from backend.ingest.clocks import ClockMap
 from backend.ingest.parsed import TIME, ParsedRecording, ParsedStream, measured_rate
-from backend.ingest.sync import ClockMap
 from backend.ingest.synchronise import accel_stream, synchronise_recordings
 from backend.recordings.service import json_safe
 

@@ -4,56 +4,42 @@ from __future__ import annotations
 
 from datetime import datetime
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, Field
 
 from backend.db.models import TrialKind
+from backend.http.bodies import Body, RowOut, patch_of
 
 
-class SessionIn(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-    athlete_id: int
+class SessionFields(BaseModel):
     date: datetime | None = Field(None, description="defaults to now (UTC)")
     location: str = Field("", max_length=200, examples=["Mattamy National Cycling Centre"])
     notes: str = ""
 
 
-class SessionPatch(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-    date: datetime | None = None
-    location: str | None = Field(None, max_length=200)
-    notes: str | None = None
+class SessionIn(SessionFields, Body):
+    athlete_id: int
 
 
-class SessionOut(BaseModel):
-    model_config = ConfigDict(from_attributes=True)
-    id: int
+class SessionOut(SessionFields, RowOut):
     athlete_id: int
     date: datetime
-    location: str
-    notes: str
 
 
-class TrialIn(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-    session_id: int
+class TrialFields(BaseModel):
     kind: TrialKind
     label: str = Field("", max_length=200, examples=["standing start 3"])
     notes: str = ""
 
 
-class TrialPatch(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-    kind: TrialKind | None = None
-    label: str | None = Field(None, max_length=200)
-    notes: str | None = None
+class TrialIn(TrialFields, Body):
+    session_id: int
 
 
-class TrialOut(BaseModel):
-    model_config = ConfigDict(from_attributes=True)
-    id: int
+class TrialOut(TrialFields, RowOut):
     session_id: int
     athlete_id: int
-    kind: TrialKind
-    label: str
-    notes: str
     created_at: datetime
+
+
+SessionPatch = patch_of(SessionFields)
+TrialPatch = patch_of(TrialFields)

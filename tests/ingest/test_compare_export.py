@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 
 from backend.ingest import read_recording
-from backend.ingest.compare import (
+from backend.ingest.correlation import (
     asymmetry_index,
     compare_on_crank_angle,
     crank_bin_stats,

@@ -8,8 +8,8 @@ import pandas as pd
 import pytest
 
 from backend.ingest import read_recording
+from backend.ingest.clocks import ClockMap, sync_mocap_to_crank
 from backend.ingest.joint_angles import sagittal_angles
-from backend.ingest.sync import ClockMap, sync_mocap_to_crank
 from backend.ingest.synth import write_synthetic_trial
 
 

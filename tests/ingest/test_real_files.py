@@ -286,7 +286,7 @@ def test_wattbike_clock_and_tcx_laps(real_dir):
 def test_real_crank_and_frame_imus_sync_consistently(real_dir):
     """rock-no-rock: crank and frame IMUs of one sprint. No ground truth, so check that the
     accelerometer-magnitude offset is antisymmetric and stable across filter cut-offs."""
-    from backend.ingest.sync import sync_by_accel
+    from backend.ingest.clocks import sync_by_accel
 
     c = read_recording(real_dir / "wilkinson-rock-no-rock/fu_0102_crank.csv").stream(
         "accelerometer"

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from backend.ingest import read_recording
-from backend.ingest.sync import (
+from backend.ingest.clocks import (
     NotSynchronisable,
     cadence_from_events,
     highpass,

@@ -9,11 +9,7 @@ import pandas as pd
 import pytest
 
 from backend.ingest import read_recording
-from backend.ingest.crank_angle import crank_angle_from_gyro
-from backend.ingest.frame_motion import frame_motion
-from backend.ingest.goniometer import calibrate_session
-from backend.ingest.joint_angles import sagittal_angles
-from backend.ingest.sync import (
+from backend.ingest.clocks import (
     TrialClocks,
     cadence_from_events,
     sync_by_accel,
@@ -21,6 +17,10 @@ from backend.ingest.sync import (
     sync_gates_to_onset,
     sync_mocap_to_crank,
 )
+from backend.ingest.crank_angle import crank_angle_from_gyro
+from backend.ingest.frame_motion import frame_motion
+from backend.ingest.goniometer import calibrate_session
+from backend.ingest.joint_angles import sagittal_angles
 from backend.ingest.synth import write_synthetic_trial
 
 SEEDS = (11, 12)

@@ -10,10 +10,11 @@ import pytest
 
 from tests.ocp import problems as pr
 from worker.ocp import (
+    DualBlowupGuard,
     Guess,
+    IterationInfo,
     PhaseGuess,
-    RefinementSettings,
-    Result,
+    Solution,
     Transcription,
     generated_guess,
     multistart,
@@ -21,11 +22,11 @@ from worker.ocp import (
     solve_refined,
 )
 from worker.ocp.guess import initial_vector
+from worker.problems.contract import SolverSettings
 
 
-@pytest.mark.parametrize("strategy", ["double", "error"])
-def test_refinement_meets_stopping_rule(strategy):
-    rs = RefinementSettings(objective_rtol=1e-3, path_tol=5e-6, strategy=strategy, max_meshes=6)
+def test_refinement_meets_stopping_rule():
+    rs = SolverSettings(mesh=10, objective_rtol=1e-3, path_tol=5e-6, max_meshes=6, jit=False)
     g = Guess(
         phases={
             "swing": PhaseGuess(
@@ -34,7 +35,7 @@ def test_refinement_meets_stopping_rule(strategy):
             )
         }
     )
-    r = solve_refined(pr.pendulum_dae(tol=1e-6), mesh=10, guess=g, refinement=rs)
+    r = solve_refined(pr.pendulum_dae(tol=1e-6), rs, guess=g)
     rep = r.convergence
     assert rep["converged"], rep["reason"]
     last, prev = rep["meshes"][-1], rep["meshes"][-2]
@@ -50,27 +51,26 @@ def test_refinement_meets_stopping_rule(strategy):
     assert np.max(np.abs(fr["px"] ** 2 + fr["py"] ** 2 - 1)) <= 1e-6 * (1 + 1e-6)
 
 
-def test_error_based_refinement_converges_to_analytic():
-    rs = RefinementSettings(objective_rtol=1e-4, path_tol=1e-4, strategy="error", max_meshes=6)
-    r = solve_refined(pr.double_integrator_time(v_max=0.8), mesh=8, refinement=rs)
-    rep = r.convergence
-    assert rep["converged"], rep["reason"]
-    assert rep["meshes"][-1]["max_path_violation"] <= 1e-4
-    # Error-based refinement adds intervals only where needed: fewer than doubling would.
-    assert rep["meshes"][-1]["n_intervals"]["move"] < 8 * 2 ** (len(rep["meshes"]) - 1)
-    assert r.objective == pytest.approx(pr.min_time_with_speed_limit(0.8), rel=1e-4)
-
-
 def test_refinement_callback_sees_mesh_index():
     seen = []
     solve_refined(
         pr.brachistochrone(),
-        mesh=5,
+        SolverSettings(mesh=5, max_meshes=3, objective_rtol=1e-12, jit=False),
         callback=seen.append,
-        refinement=RefinementSettings(max_meshes=3, objective_rtol=1e-12),
     )
     assert sorted({i.mesh_index for i in seen}) == [0, 1, 2]
     assert {i.n_intervals for i in seen} == {5, 10, 20}
+
+
+def test_dual_blowup_guard_trips_only_on_a_sustained_run():
+    g = DualBlowupGuard(1e8, 3)
+
+    def it(k, du):
+        return IterationInfo(k, 0.0, 1.0, du, 0, 10)
+
+    assert all(g(it(k, du)) for k, du in enumerate([1e9, 1e9, 1e3, 1e9, 1e9]))
+    assert g.tripped_at is None
+    assert g(it(5, 1e9)) is False and g.tripped_at == 5
 
 
 def test_result_save_load_roundtrip(tmp_path):
@@ -81,7 +81,7 @@ def test_result_save_load_roundtrip(tmp_path):
     assert [p["name"] for p in meta["phases"]] == ["first", "second"]
     df = pd.read_parquet(d / "trajectory_second.parquet")
     assert list(df.columns) == ["t", "tau", "interval", "is_node", "x", "v", "e", "u"]
-    back = Result.load(d)
+    back = Solution.load(d)
     assert back.objective == r.objective and back.scheme == r.scheme
     pd.testing.assert_frame_equal(back.phases["second"].frame, r.phases["second"].frame)
     # In memory the scheme's polynomials reproduce the stored collocation points; a loaded

@@ -12,11 +12,13 @@ from worker.problems import (
     ErgometerPredictiveSettings,
     ProblemResult,
     SolverSettings,
+    run,
     run_problem,
 )
 from worker.problems import ergometer_predictive as ep
 from worker.problems.audit import p_model
 from worker.problems.phase import LOOP_TOL
+from worker.sim import build_model
 
 LEG = ["hip_r", "knee_r", "ankle_r", "hip_l", "knee_l", "ankle_l"]
 
@@ -32,7 +34,7 @@ def short_settings(model: str = "ergometer-minimal", **solver) -> ErgometerPredi
 # coordinates with pedal-pin constraints
 @pytest.fixture(scope="module", params=["ergometer-minimal", "ergometer"])
 def solved(request) -> ProblemResult:
-    return ep.run(short_settings(request.param))
+    return run(ep.PROBLEM, short_settings(request.param))
 
 
 def test_solve_from_rest_turns_the_crank(solved):
@@ -62,8 +64,9 @@ def test_knee_bound_and_hip_box(solved):
     d = solved.derived["ride"]
     assert d["joint_angle_knee_r"].min() >= 0.25 - 1e-6
     assert d["joint_angle_knee_l"].min() >= 0.25 - 1e-6
-    model = ep.build_model("ergometer")
-    hx, hz = model.p_default[:2]
+    model = build_model("ergometer")
+    default = dict(zip(model.p_names, model.p_default, strict=True))
+    hx, hz = default["hip_x"], default["hip_z"]
     p = solved.result.parameters
     assert abs(p["hip_x"] - hx) <= 0.10 + 1e-6 and abs(p["hip_z"] - hz) <= 0.10 + 1e-6
 
@@ -99,7 +102,7 @@ def test_energy_audit_passes_on_the_refined_mesh(solved):
 
 
 def test_too_coarse_mesh_is_flagged():
-    pr = ep.run(short_settings(mesh=4, max_meshes=1, scheme="trapezoidal"))
+    pr = run(ep.PROBLEM, short_settings(mesh=4, max_meshes=1, scheme="trapezoidal"))
     assert pr.audit["flagged"]
     assert not pr.summary["optimal"]
     assert pr.audit["positive_gap"] > pr.audit["threshold"]
@@ -147,8 +150,8 @@ def test_cancel_stops_the_solve(tmp_path):
 
 def test_threaded_evaluation_gives_the_same_solve():
     """SolverSettings.threads > 1 evaluates the intervals in threads: same iterates."""
-    one = ep.run(short_settings(max_meshes=1))
-    two = ep.run(short_settings(max_meshes=1, threads=2))
+    one = run(ep.PROBLEM, short_settings(max_meshes=1))
+    two = run(ep.PROBLEM, short_settings(max_meshes=1, threads=2))
     assert two.result.stats["iterations"] == one.result.stats["iterations"]
     assert two.summary["final_crank_angle"] == pytest.approx(
         one.summary["final_crank_angle"], rel=1e-9
@@ -162,8 +165,8 @@ def test_compiled_evaluation_gives_the_same_solve(tmp_path, monkeypatch):
         pytest.skip("no gcc")
     monkeypatch.setenv("STARTLAB_JIT", "1")
     monkeypatch.setenv("STARTLAB_JIT_CACHE", str(tmp_path / "jit"))
-    vm = ep.run(short_settings(max_meshes=1, jit=False))
-    c = ep.run(short_settings(max_meshes=1, jit=True))
+    vm = run(ep.PROBLEM, short_settings(max_meshes=1, jit=False))
+    c = run(ep.PROBLEM, short_settings(max_meshes=1, jit=True))
     assert list((tmp_path / "jit").glob("*/*.o")), "nothing was compiled"
     assert c.result.stats["iterations"] == vm.result.stats["iterations"]
     assert c.summary["final_crank_angle"] == pytest.approx(
@@ -171,28 +174,14 @@ def test_compiled_evaluation_gives_the_same_solve(tmp_path, monkeypatch):
     )
 
 
-def test_dual_blowup_guard_trips_only_on_a_sustained_run():
-    from worker.ocp import IterationInfo
-    from worker.problems.runner import DualBlowupGuard
-
-    g = DualBlowupGuard(1e8, 3)
-
-    def it(k, du):
-        return IterationInfo(k, 0.0, 1.0, du, 0, 10)
-
-    assert all(g(it(k, du)) for k, du in enumerate([1e9, 1e9, 1e3, 1e9, 1e9]))
-    assert g.tripped_at is None
-    assert g(it(5, 1e9)) is False and g.tripped_at == 5
-
-
 def test_a_tripped_guard_re_solves_the_mesh_with_bounded_mu():
     """guard_inf_du tiny: the guard stops the first attempt at once; the mesh is re-solved
     from the same start with ipopt mu_max and the record says so."""
-    pr = ep.run(short_settings(max_meshes=1, guard_inf_du=1e-300, guard_iterations=1))
+    pr = run(ep.PROBLEM, short_settings(max_meshes=1, guard_inf_du=1e-300, guard_iterations=1))
     rec = pr.convergence["meshes"][0]
     assert rec["guard"] is not None and "mu_max 1" in rec["guard"]
     assert pr.result.stats["success"] and not pr.result.stats["cancelled"]
-    plain = ep.run(short_settings(max_meshes=1))
+    plain = run(ep.PROBLEM, short_settings(max_meshes=1))
     assert plain.convergence["meshes"][0]["guard"] is None
     assert pr.summary["final_crank_angle"] == pytest.approx(
         plain.summary["final_crank_angle"], rel=0.05

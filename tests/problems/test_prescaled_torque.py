@@ -6,7 +6,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from worker.problems import ErgometerPredictiveSettings, SolverSettings
+from worker.problems import ErgometerPredictiveSettings, SolverSettings, run
 from worker.problems import ergometer_predictive as ep
 from worker.problems.audit import p_model
 from worker.problems.phase import applied_torque_function, capacity, prescale_guess_torques
@@ -64,7 +64,7 @@ def test_guess_conversion_reproduces_the_applied_torque():
 
 
 def test_solution_respects_capacity_and_reports_applied_torque():
-    pr = ep.run(_settings())
+    pr = run(ep.PROBLEM, _settings())
     assert pr.result.success
     spec = ep.build(_settings()).specs["ride"]
     tr = pr.result.phases["ride"]

@@ -15,6 +15,7 @@ from worker.problems import (
     settings_for,
     solve_command,
 )
+from worker.problems.contract.problems import SIGNALS
 
 
 @pytest.mark.parametrize(
@@ -26,7 +27,10 @@ from worker.problems import (
             hip_box=0.05,
             solver=SolverSettings(mesh=40, scheme="trapezoidal"),
         ),
-        ErgometerTrackingSettings(trial={"t": [0, 1], "crank": [0, 1]}, inertia_guess=20.0),
+        ErgometerTrackingSettings(
+            trial={k: [0.05 * i for i in range(12)] for k in ("t", *SIGNALS)},
+            inertia_guess=20.0,
+        ),
         StandingStartSettings(prelaunch=0.8, initial_crank=(0.5, 2.0), mesh_gate=12),
     ],
 )
@@ -48,7 +52,7 @@ def test_bicycle_and_athlete_reach_the_model():
 
 
 def test_unknown_settings_are_rejected():
-    with pytest.raises(ValueError, match="unknown settings"):
+    with pytest.raises(ValueError, match="duraton"):
         settings_for("ergometer-predictive", {"duraton": 5.5})
     with pytest.raises(ValueError, match="unknown problem"):
         settings_for("sprint", {})

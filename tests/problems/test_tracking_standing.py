@@ -11,6 +11,7 @@ from worker.problems import (
     ErgometerTrackingSettings,
     SolverSettings,
     StandingStartSettings,
+    run,
 )
 from worker.problems import ergometer_predictive as ep
 from worker.problems import ergometer_tracking as et
@@ -29,13 +30,14 @@ def test_tracking_recovers_inertia_from_noise_free_synthetic_trial():
         guess_final_angle=4.3,
         solver=SolverSettings(mesh=15, max_meshes=2),
     )
-    ppr = ep.run(pred)
+    ppr = run(ep.PROBLEM, pred)
     assert ppr.result.success
     trial = et.synthetic_trial(ppr, hip_offset=0.0, noise={})
-    fit = et.run(
+    fit = run(
+        et.PROBLEM,
         ErgometerTrackingSettings(
             trial=trial, inertia_guess=25.0, solver=SolverSettings(mesh=15, max_meshes=2)
-        )
+        ),
     )
     assert fit.result.success
     assert fit.summary["crank_inertia"] == pytest.approx(33.5, rel=0.02)
@@ -81,7 +83,7 @@ def test_tracking_a_hip_angle_from_the_vertical_tracks_the_thigh():
     s = ErgometerTrackingSettings(trial=_pedalling_trial(True), hip_reference="vertical")
     model = build_model("ergometer-free", s.make_athlete(), s.make_bicycle())
     i = model.q_names.index("hip_r")
-    thigh = np.asarray(s.trial["hip"])
+    thigh = np.asarray(s.trial.hip)
     default = model.derived(
         q=model.q_default,
         qd=np.zeros(model.n_q),
@@ -115,7 +117,7 @@ def test_standing_start_two_phases_continuous_at_release(model):
         model=model,
         solver=SolverSettings(mesh=12, max_meshes=2),
     )
-    pr = ss.run(s)
+    pr = run(ss.PROBLEM, s)
     assert pr.result.success
     g = pr.result.phase("prelaunch").frame
     la = pr.result.phase("launch").frame
@@ -131,6 +133,10 @@ def test_standing_start_two_phases_continuous_at_release(model):
         assert abs(dg0[f"joint_velocity_{n}"]) < 1e-8  # starts at rest
     assert la["x"].iloc[0] == pytest.approx(0.0, abs=1e-9)
     assert la["x_dot"].iloc[0] == pytest.approx(0.0, abs=1e-9)
+    # released at rest, but the rider's pre-launch momentum moves the rider + bicycle centre of
+    # mass forward: that is the release speed
+    assert pr.summary["release_speed"] == pytest.approx(dl0["system_com_velocity_x"])
+    assert pr.summary["release_speed"] > 0.1
     assert la["crank"].iloc[0] == pytest.approx(pr.result.parameters["crank_angle"], abs=1e-8)
     assert la["x"].iloc[-1] > 0.05  # the bicycle moved forward
     assert pr.summary["distance"] == pytest.approx(la["x"].iloc[-1])

@@ -13,7 +13,7 @@ from worker.sim.active_torque import (
     joint_actuator,
     upper_velocity_factor,
 )
-from worker.sim.anthropometry import Athlete
+from worker.sim.anthropometry import AthleteBody
 
 
 def piecewise_anderson(w, p):
@@ -75,7 +75,7 @@ def test_upper_limb_eq_3_9():
 
 
 def test_capacity_sign_selection_sides_and_lumped_arms():
-    a = Athlete(strength_left={"knee": 0.8}, c1_overrides={"hip_ext": 400.0})
+    a = AthleteBody(strength={"left": {"knee": 0.8}, "c1": {"hip_ext": 400.0}})
     kr, kl = joint_actuator(a, "knee", "right"), joint_actuator(a, "knee", "left")
     th = ANDERSON["knee_ext"].c3
     # (capacities carry the smooth floor at 0, < 0.01 N m here)
@@ -97,7 +97,7 @@ def test_capacity_sign_selection_sides_and_lumped_arms():
 
 
 def test_symbolic_and_numeric_agree():
-    act = joint_actuator(Athlete(), "hip", "right")
+    act = joint_actuator(AthleteBody(), "hip", "right")
     th, om, tau = ca.SX.sym("th"), ca.SX.sym("om"), ca.SX.sym("tau")
     f = ca.Function("f", [th, om, tau], [act.capacity_by_sign(th, om, tau)])
     for x in [(0.5, 1.0, 20.0), (1.2, -3.0, -40.0), (0.0, 0.0, 0.0)]:
@@ -108,7 +108,7 @@ def test_symbolic_and_numeric_agree():
 
 
 def test_capacities_never_negative_and_close_to_the_formula_where_positive():
-    a = Athlete()
+    a = AthleteBody()
     th = np.linspace(-1.0, 2.7, 75)
     om = np.linspace(-12, 12, 49)
     T, W = np.meshgrid(th, om)

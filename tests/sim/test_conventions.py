@@ -4,10 +4,11 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from worker.sim.anthropometry import Athlete
+from worker.sim.anthropometry import AthleteBody
+from worker.sim.bicycle import Bicycle
 from worker.sim.cyclist import arm_chain_from_grip, leg_chain, rot
 
-SEGS = Athlete().segments()
+SEGS = AthleteBody().segment_parameters()
 HIP = ca.DM([0.0, 1.0])
 
 
@@ -79,7 +80,7 @@ def test_ergometer_hip_measured_from_vertical_with_45_deg_passive_offset():
     from worker.sim.ergometer import build_ergometer_fixed_hip
     from worker.sim.passive_torque import passive_hip
 
-    m = build_ergometer_fixed_hip()
+    m = build_ergometer_fixed_hip(AthleteBody(), Bicycle())
     q = m.q_default.copy()
     q[m.q_names.index("hip_r")] = 0.0
     pts = m.points(q=q, p=m.p_default)

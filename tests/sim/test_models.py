@@ -6,7 +6,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from worker.sim.anthropometry import Athlete
+from worker.sim.anthropometry import AthleteBody
 from worker.sim.bicycle import Bicycle
 from worker.sim.ergometer import build_ergometer_fixed_hip, build_ergometer_free_hip
 from worker.sim.forward import accelerations, simulate, total_energy
@@ -39,7 +39,7 @@ KICK = {  # initial velocity guesses (projected onto the constraints)
 
 @pytest.fixture(scope="module")
 def models():
-    return {k: b() for k, b in BUILDERS.items()}
+    return {k: b(AthleteBody(), Bicycle()) for k, b in BUILDERS.items()}
 
 
 def kick(m, p, name):
@@ -155,7 +155,7 @@ def test_static_weight_on_the_track(models):
     s = np.zeros(m.n_s)
     qdd, lam = accelerations(m, q, qd, tau, s, p)
     d = m.derived(q=q, qd=qd, qdd=qdd, tau=tau, lam=lam, s=s, p=p)
-    mass = Athlete().mass_kg + Bicycle().total_mass
+    mass = AthleteBody().mass_kg + Bicycle().total_mass
     fz = float(d["normal_force_rear"]) + float(d["normal_force_front"])
     qs, qds, qdds = (ca.SX.sym(n, m.n_q) for n in ("q", "qd", "qdd"))
     com = m.derived(q=qs, qd=qds, qdd=qdds, tau=tau, lam=lam, s=s, p=p)["system_com"]

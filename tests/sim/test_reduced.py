@@ -5,13 +5,15 @@ solve), recovered pedal forces equal the parent's multipliers, energy is conserv
 import numpy as np
 import pytest
 
+from worker.sim.anthropometry import AthleteBody
+from worker.sim.bicycle import Bicycle
 from worker.sim.ergometer import build_ergometer_minimal
 from worker.sim.forward import accelerations, simulate, total_energy
 
 
 @pytest.fixture(scope="module")
 def model():
-    return build_ergometer_minimal()
+    return build_ergometer_minimal(AthleteBody(), Bicycle())
 
 
 def states(model, n=5, seed=3):

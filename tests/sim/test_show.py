@@ -18,18 +18,16 @@ def test_athlete_file_json_and_yaml(tmp_path):
         "sex": "female",
         "height_m": 1.70,
         "mass_kg": 64.0,
-        "overrides": {"thigh": {"length": 0.40}},
-        "strength_left": {"knee": 0.9},
+        "segments": {"thigh": {"length": 0.40}},
+        "strength": {"left": {"knee": 0.9}},
     }
     j = tmp_path / "a.json"
     j.write_text(json.dumps(data))
     y = tmp_path / "a.yaml"
-    y.write_text(
-        "sex: female\nheight_m: 1.70\nmass_kg: 64.0\noverrides:\n  thigh: {length: 0.40}\n"
-    )
+    y.write_text("sex: female\nheight_m: 1.70\nmass_kg: 64.0\nsegments:\n  thigh: {length: 0.40}\n")
     for f in (j, y):
         a = load_athlete(f)
-        assert a.sex == "female" and a.segments()["thigh"].length == 0.40
+        assert a.sex == "female" and a.segment_parameters()["thigh"].length == 0.40
     text = show_model("ergometer", j, tmp_path / "e.png")
     assert "female, 1.700 m, 64.0 kg" in text
     bad = tmp_path / "bad.json"

@@ -2,7 +2,7 @@
 
 A handler raises any exception to fail the job (its text becomes the job's error) and lets
 `Cancelled` (raised by `progress` after a cancel request) propagate. The kinds and their
-settings schemas mirror backend/jobs/kinds.py.
+settings are the contract's (worker/problems/contract).
 """
 
 from __future__ import annotations
@@ -15,8 +15,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from backend.jobs.kinds import JOB_KINDS, SIMULATION_KINDS, NlpDemoSettings
 from worker.ocp.ipopt import Cancelled, IterationCallback, IterationInfo
+from worker.problems.contract import JOB_KINDS, SIMULATIONS, SWEEP, NlpDemoSettings
 
 Progress = Callable[[dict[str, Any]], None]
 Handler = Callable[[dict[str, Any], Progress, Path], dict[str, Any]]
@@ -108,9 +108,10 @@ def problem_handler(kind: str) -> Handler:
 
 HANDLERS: dict[str, Handler] = {
     "nlp-demo": nlp_demo,
-    **{kind: problem_handler(kind) for kind in SIMULATION_KINDS},
+    **{kind: problem_handler(kind) for kind in SIMULATIONS},
 }
 
-assert set(HANDLERS) == set(JOB_KINDS), "worker handlers and API job kinds must match"
+# a sweep runs as its grid points' jobs
+assert set(HANDLERS) | {SWEEP} == set(JOB_KINDS), "worker handlers and job kinds must match"
 
 __all__ = ["HANDLERS", "Cancelled", "Handler", "JobFailed", "Progress"]

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import casadi as ca
 import numpy as np
 
 from .interpolation import interpolate
@@ -83,4 +82,4 @@ def _per_interval(scheme: str, vals: np.ndarray, N: int) -> np.ndarray:
     return win.max(axis=0)
 
 
-__all__ = ["PhaseAccuracy", "assess", "point_values", "ca"]
+__all__ = ["PhaseAccuracy", "assess", "point_values"]

@@ -12,10 +12,10 @@ import numpy as np
 
 from .interpolation import TRAPEZOIDAL
 from .problem import OCP, FunctionSpec, _trace
-from .result import Result
+from .result import Solution
 
 
-def evaluate(ocp: OCP, result: Result, phase: str, fun: FunctionSpec) -> np.ndarray:
+def evaluate(ocp: OCP, result: Solution, phase: str, fun: FunctionSpec) -> np.ndarray:
     """fun(x, u, z, p[, d]) at every collocation point of `phase`: array (n_out, n_points).
     Data `d` are re-interpolated from the phase's `data` at the result's points."""
     ph = ocp.phase(phase)

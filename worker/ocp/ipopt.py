@@ -38,8 +38,8 @@ class IpoptOptions:
     print_level: int = 0
     linear_solver: str = "mumps"  # HSL is not available here
     # MUMPS's own (permuting) scaling of the KKT matrix. Off by default: the transcription is
-    # already scaled, and on bench/bench_ocp_engine.py turning it off cost the same or fewer
-    # iterations and 30-40 % less time per iteration (trapezoidal N=400: 102 -> 35 iterations).
+    # already scaled, and MUMPS's scaling on top of it cost iterations and time per iteration
+    # (ocp README, "Findings").
     mumps_scaling: bool = False
     max_cpu_time: float | None = None
     # Use supplied multipliers (same-mesh re-solve); IPOPT needs warm_start_init_point for it.
@@ -187,7 +187,7 @@ class IpoptSolver:
         self.tr, self.options = tr, options or IpoptOptions()
         nlp = {"x": tr.w, "f": tr.f, "g": tr.g}
         # expand=False: the graph is MX over mapped SX functions; expanding it whole would make
-        # memory grow with the mesh (issue 4: 34 MB per node).
+        # memory grow with the mesh (ocp README, "Measured").
         opts = {"print_time": False, "expand": False, **self.options.casadi_options()}
         self.cb = None
         if callback is not None:
@@ -201,9 +201,7 @@ class IpoptSolver:
             self.cb.solver = self.solver
         self.t_build = t_transcription + time.perf_counter() - t
 
-    def solve(
-        self, w0: np.ndarray, lam: dict | None = None, warm_duals: bool = False
-    ) -> NlpSolution:
+    def solve(self, w0: np.ndarray, lam: dict | None = None) -> NlpSolution:
         lam = lam or {}
         args = {
             "x0": w0,

@@ -1,157 +1,286 @@
-"""Mesh refinement with warm starts until the answer stops depending on the mesh."""
+"""Mesh refinement: the one loop that solves, doubles the mesh and warm-starts until the answer
+stops depending on the mesh.
+
+Mesh sequence: `settings.mesh` intervals, then doubled, each mesh warm-started from the
+previous solution through the scheme's own interpolating polynomials (`Solution.to_guess`), up
+to `settings.max_meshes` meshes (one when `settings.refine` is off). A mesh is *relaxed* when
+its problem uses a looser band than the final one (continuation, see `RefinementHooks.stage`);
+relaxed meshes warm-start the next one but are never compared for convergence.
+
+Convergence: the objectives of two consecutive tight (not relaxed) meshes differ by less than
+`objective_rtol` (relative, |J| floored at OBJECTIVE_FLOOR), the last one's path error
+(`MeshCheck.path_error`: by default the fine-sampled path-constraint violation, user units) is
+<= `path_tol`, IPOPT succeeded on it and no problem check flags it.
+
+The settings come from the caller (the problems' `SolverSettings`), typed by the
+`RefinementSettings` protocol: the engine keeps no defaults of its own.
+"""
 
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field, replace
+from typing import Protocol
 
 import numpy as np
 
 from .guess import Guess
-from .interpolation import HERMITE_SIMPSON
-from .ipopt import IpoptOptions, ProgressCallback
+from .ipopt import Cancelled, IpoptOptions, IterationInfo, ProgressCallback
 from .problem import OCP
-from .result import Result
-from .solve import Solver
-from .transcription import uniform_mesh
+from .result import Solution
+from .solve import solve
+
+OBJECTIVE_FLOOR = 1e-8  # absolute scale of the relative objective change for objectives near 0
+
+
+class RefinementSettings(Protocol):
+    """The settings `solve_refined` reads (worker.problems.contract.SolverSettings)."""
+
+    scheme: str
+    mesh: int
+    refine: bool
+    max_meshes: int
+    objective_rtol: float
+    path_tol: float
+    tol: float
+    constr_viol_tol: float
+    max_iter: int
+    max_cpu_time: float | None
+    jit: bool
+    warm_mu_init: float | None
+    threads: int
+    guard_inf_du: float | None
+    guard_iterations: int
+    guard_mu_max: float
+    n_meshes: int  # meshes of the sequence (1 when refine is off)
+
+    def ipopt_extra_options(self) -> dict: ...  # further IPOPT options by name
 
 
 @dataclass
-class RefinementSettings:
-    """Stopping rule: relative objective change between consecutive meshes < objective_rtol
-    AND fine-sampled max path-constraint violation <= path_tol (user units, e.g. 0.05e-3 m)
-    AND (if given) max dynamics-defect estimate <= defect_tol AND IPOPT succeeded.
+class Stage:
+    """The problem solved on one mesh."""
 
-    strategy "double" splits every interval; "error" splits the intervals whose defect
-    estimate exceeds max(defect_tol, error_fraction * largest) or whose path violation
-    exceeds path_tol (falls back to doubling when none qualifies)."""
-
-    objective_rtol: float = 1e-3
-    path_tol: float = 1e-6
-    defect_tol: float | None = None
-    max_meshes: int = 5
-    max_intervals: int = 2000  # per phase
-    strategy: str = "double"
-    error_fraction: float = 0.1
-    objective_floor: float = 1e-8  # absolute scale for objectives near zero
+    ocp: OCP
+    guess: Guess | None = None  # start of the first mesh (later meshes are warm-started)
+    relaxed: bool = False  # looser band than the final one: not compared for convergence
 
 
 @dataclass
-class MeshRecord:
-    mesh_index: int
-    n_intervals: dict[str, int]
-    objective: float
-    iterations: int
-    status: str
-    success: bool
-    max_path_violation: float
-    max_defect: float
-    max_algebraic_residual: float
-    objective_change: float | None
-    t_build: float
-    t_solve: float
+class MeshCheck:
+    """A problem's verdict on one mesh's solution (`RefinementHooks.check`)."""
+
+    path_error: float  # compared with settings.path_tol
+    flagged: bool = False  # a flagged mesh is not converged, whatever else holds
+    record: dict = field(default_factory=dict)  # fields added to the mesh's record
 
 
-@dataclass
-class ConvergenceReport:
-    converged: bool
-    reason: str
-    meshes: list[MeshRecord] = field(default_factory=list)
-    t_total: float = 0.0
+class RefinementHooks:
+    """The problem-specific parts of `solve_refined`. This base solves one fixed OCP on every
+    mesh (nothing to relax), checks the fine-sampled path violation against path_tol, flags
+    nothing and announces nothing. Problems override what they add (worker.problems.runner:
+    loop-band continuation, loop error and work-energy audit, progress events)."""
 
-    def to_dict(self) -> dict:
-        return asdict(self)
+    # report texts: the rule (formatted with the settings) and the reason when it holds
+    rule = (
+        "objective change < {objective_rtol} between consecutive tight-band meshes, "
+        "fine-sampled path violation <= {path_tol}, IPOPT success"
+    )
+    converged_reason = "objective change and path violation within tolerance"
+
+    def __init__(self, ocp: OCP | None = None, guess: Guess | None = None) -> None:
+        self.ocp, self.guess = ocp, guess
+
+    def stage(self, relax: bool) -> Stage:
+        """The problem of the next mesh. `relax`: this is the first of several meshes, which
+        may use a looser band (the answer says whether it did)."""
+        if self.ocp is None:
+            raise TypeError("RefinementHooks needs an OCP, or a subclass must define stage()")
+        return Stage(self.ocp, self.guess)
+
+    def mesh(self, n: int) -> int | dict[str, int]:
+        """Intervals of the mesh with `n` intervals: one number for every phase, or per phase."""
+        return n
+
+    def check(self, solution: Solution) -> MeshCheck:
+        """Checks of the mesh just solved that enter the convergence rule."""
+        return MeshCheck(solution.accuracy["max_path_violation"])
+
+    def building(self, mesh_index: int, n_intervals: int) -> None:
+        """Called before each mesh's NLP is built (a first build may compile C for a minute)."""
 
 
-def refine_mesh(tau: np.ndarray, split: np.ndarray) -> np.ndarray:
-    """Insert the midpoint of every interval flagged in `split`."""
-    mids = 0.5 * (tau[:-1] + tau[1:])[split]
-    return np.unique(np.concatenate([tau, mids]))
+class DualBlowupGuard:
+    """Iteration callback part: False (stop) once the dual infeasibility has stayed above
+    `threshold` for `patience` consecutive iterations (settings.guard_inf_du and
+    guard_iterations). Guards against a cold-start pathology of IPOPT's adaptive barrier on
+    the thesis problems: the multipliers blow up and each iteration gets slow (ocp README)."""
+
+    def __init__(self, threshold: float, patience: int) -> None:
+        self.threshold, self.patience = threshold, patience
+        self.run, self.tripped_at = 0, None
+
+    def __call__(self, info: IterationInfo) -> bool:
+        self.run = self.run + 1 if info.inf_du > self.threshold else 0
+        if self.run >= self.patience:
+            self.tripped_at = info.iteration
+            return False
+        return True
+
+    def around(self, callback: ProgressCallback | None) -> ProgressCallback:
+        """The guard first, then `callback` (if any)."""
+
+        def both(info: IterationInfo):
+            if not self(info):
+                return False
+            return callback(info) if callback is not None else None
+
+        return both
+
+
+def ipopt_options(settings: RefinementSettings, warm: bool) -> IpoptOptions:
+    """IPOPT options of one mesh; `warm`: a warm-started mesh (settings.warm_mu_init)."""
+    return IpoptOptions(
+        tol=settings.tol,
+        constr_viol_tol=settings.constr_viol_tol,
+        max_iter=settings.max_iter,
+        max_cpu_time=settings.max_cpu_time,
+        mu_init=settings.warm_mu_init if warm else None,
+        extra=settings.ipopt_extra_options(),
+    )
 
 
 def solve_refined(
-    ocp: OCP,
-    mesh: int | dict = 10,
-    scheme: str = HERMITE_SIMPSON,
+    problem: OCP | RefinementHooks,
+    settings: RefinementSettings,
     guess: Guess | None = None,
-    options: IpoptOptions | None = None,
     callback: ProgressCallback | None = None,
-    refinement: RefinementSettings | None = None,
-    map_mode: str = "serial",
-    settings: dict | None = None,
-    jit: bool = False,
-) -> Result:
-    """Solve on `mesh`, then refine with warm starts until `refinement`'s rule holds.
-    Returns the last mesh's Result with `convergence` filled in (ConvergenceReport dict)."""
-    rs = refinement or RefinementSettings()
+    saved_settings: dict | None = None,
+) -> Solution:
+    """Solve on settings.mesh, then refine with warm starts until the rule of the module
+    docstring holds or settings.max_meshes meshes are solved. `problem`: an OCP (solved with
+    `guess` on the first mesh) or the hooks of a problem. callback(IterationInfo) after every
+    IPOPT iteration; returning False or raising Cancelled stops the solve and raises
+    Cancelled. saved_settings: stored with the solution (`Solution.settings`). Returns the
+    last mesh's Solution with `convergence` = {converged, reason, meshes, t_total, rule}."""
+    hooks = problem if isinstance(problem, RefinementHooks) else RefinementHooks(problem, guess)
     t_start = time.perf_counter()
-    tau = {
-        ph.name: uniform_mesh(mesh[ph.name] if isinstance(mesh, dict) else mesh)
-        for ph in ocp.phases
-    }
-    report = ConvergenceReport(converged=False, reason="max_meshes reached")
-    prev: Result | None = None
-    result: Result | None = None
-    solver = Solver(ocp, scheme, options, callback, map_mode, jit=jit)
-    for k in range(rs.max_meshes):
-        start = guess if prev is None else prev.to_guess()
-        result = solver.solve(dict(tau), start, mesh_index=k, settings=settings)
-        acc, st = result.accuracy, result.stats
-        change = None
-        if prev is not None:
-            change = abs(result.objective - prev.objective) / max(
-                abs(result.objective), rs.objective_floor
-            )
-        report.meshes.append(
-            MeshRecord(
-                k,
-                {n: len(t) - 1 for n, t in tau.items()},
-                result.objective,
-                st["iterations"],
-                st["status"],
-                st["success"],
-                acc["max_path_violation"],
-                acc["max_defect"],
-                acc["max_algebraic_residual"],
-                change,
-                st["t_build"],
-                st["t_solve"],
-            )
+    n_meshes = settings.n_meshes
+    records: list[dict] = []
+    prev: Solution | None = None
+    prev_tight: Solution | None = None
+    converged, reason = False, "max_meshes reached"
+    for k in range(n_meshes):
+        t0 = time.perf_counter()
+        stage = hooks.stage(relax=k == 0 and n_meshes > 1)
+        t_model = time.perf_counter() - t0
+        mesh = hooks.mesh(settings.mesh * 2**k)
+        n_int = {ph.name: _n_intervals(mesh, ph.name) for ph in stage.ocp.phases}
+        hooks.building(k, sum(n_int.values()))
+        start = stage.guess if prev is None else prev.to_guess()
+        solution, guard_note, t_lost = _solve_guarded(
+            stage.ocp, mesh, start, settings, callback, k, saved_settings
         )
+        st = solution.stats
         if st["cancelled"]:
-            report.reason = "cancelled"
-            break
-        ok_defect = rs.defect_tol is None or acc["max_defect"] <= rs.defect_tol
-        ok_path = acc["max_path_violation"] <= rs.path_tol
-        if (
-            st["success"]
-            and change is not None
-            and change < rs.objective_rtol
-            and ok_path
-            and ok_defect
-        ):
-            report.converged, report.reason = (
-                True,
-                "objective change, path and defect within tolerance",
+            raise Cancelled(f"cancelled on mesh {k} after {st['iterations']} iterations")
+        check = hooks.check(solution)
+        change = None
+        if not stage.relaxed and prev_tight is not None:
+            change = abs(solution.objective - prev_tight.objective) / max(
+                abs(solution.objective), OBJECTIVE_FLOOR
             )
+        records.append(
+            {
+                "mesh_index": k,
+                "n_intervals": n_int,
+                "objective": solution.objective,
+                "iterations": st["iterations"],
+                "status": st["status"],
+                "success": st["success"],
+                "max_defect": solution.accuracy["max_defect"],
+                "max_path_violation": solution.accuracy["max_path_violation"],
+                "objective_change": change,
+                **check.record,
+                "t_build": st["t_build"] + t_model,
+                "t_solve": st["t_solve"] + t_lost,  # a guarded mesh: both attempts
+                "guard": guard_note,
+            }
+        )
+        if (
+            change is not None
+            and change < settings.objective_rtol
+            and check.path_error <= settings.path_tol
+            and st["success"]
+            and not check.flagged
+        ):
+            converged, reason = True, hooks.converged_reason
             break
-        new_tau = {}
-        for ph in ocp.phases:
-            t = tau[ph.name]
-            per = acc["per_phase"][ph.name]
-            if rs.strategy == "error":
-                d, v = np.asarray(per["defect"]), np.asarray(per["path_violation"])
-                thr = max(rs.defect_tol or 0.0, rs.error_fraction * d.max(initial=0.0))
-                split = (d > thr) | (v > rs.path_tol)
-                if not split.any():
-                    split = np.ones(len(t) - 1, bool)
-            else:
-                split = np.ones(len(t) - 1, bool)
-            new_tau[ph.name] = refine_mesh(t, split)
-        if any(len(t) - 1 > rs.max_intervals for t in new_tau.values()):
-            report.reason = "max_intervals reached"
-            break
-        tau, prev = new_tau, result
-    report.t_total = time.perf_counter() - t_start
-    result.convergence = report.to_dict()
-    return result
+        prev = solution
+        if not stage.relaxed:
+            prev_tight = solution
+    solution.convergence = {
+        "converged": converged,
+        "reason": reason,
+        "meshes": records,
+        "t_total": time.perf_counter() - t_start,
+        "rule": hooks.rule.format(
+            objective_rtol=settings.objective_rtol, path_tol=settings.path_tol
+        ),
+    }
+    return solution
+
+
+def _solve_guarded(
+    ocp: OCP,
+    mesh,
+    start: Guess | None,
+    settings: RefinementSettings,
+    callback: ProgressCallback | None,
+    k: int,
+    saved_settings: dict | None,
+) -> tuple[Solution, str | None, float]:
+    """Solve one mesh under the dual blow-up guard: (solution, note, seconds lost). A tripped
+    guard re-solves from the same start with ipopt mu_max = settings.guard_mu_max. Not applied
+    from the start because it changes the iteration path of healthy solves (ocp README)."""
+    opts = ipopt_options(settings, warm=k > 0)
+    common: dict = {
+        "settings": saved_settings,
+        "mesh_index": k,
+        "map_mode": "thread" if settings.threads > 1 else "serial",
+        "n_threads": settings.threads,
+        "jit": settings.jit,
+    }
+    if settings.guard_inf_du is None:
+        return solve(ocp, mesh, settings.scheme, start, opts, callback, **common), None, 0.0
+    guard = DualBlowupGuard(settings.guard_inf_du, settings.guard_iterations)
+    solution = solve(ocp, mesh, settings.scheme, start, opts, guard.around(callback), **common)
+    if guard.tripped_at is None:
+        return solution, None, 0.0
+    note = (
+        f"dual infeasibility > {settings.guard_inf_du:g} for {settings.guard_iterations} "
+        f"iterations (stopped at iteration {guard.tripped_at}); re-solved with mu_max "
+        f"{settings.guard_mu_max:g}"
+    )
+    t_lost = solution.stats["t_build"] + solution.stats["t_solve"]
+    retry = replace(opts, extra={**opts.extra, "mu_max": settings.guard_mu_max})
+    return solve(ocp, mesh, settings.scheme, start, retry, callback, **common), note, t_lost
+
+
+def _n_intervals(mesh, name: str) -> int:
+    if isinstance(mesh, dict):
+        v = mesh[name]
+        return int(v) if np.isscalar(v) else len(v) - 1
+    return int(mesh)
+
+
+__all__ = [
+    "OBJECTIVE_FLOOR",
+    "DualBlowupGuard",
+    "MeshCheck",
+    "RefinementHooks",
+    "RefinementSettings",
+    "Stage",
+    "ipopt_options",
+    "solve_refined",
+]

@@ -8,9 +8,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .guess import Guess, generated_guess
-from .mesh import RefinementSettings, solve_refined
 from .problem import OCP
-from .result import Result
+from .result import Solution
 from .solve import Solver
 
 Perturbation = Callable[[Guess, np.random.Generator, int], Guess]
@@ -22,8 +21,8 @@ class MultiStartReport:
     success: np.ndarray
     parameters: dict[str, np.ndarray]  # per start
     initial_states: dict[str, np.ndarray]  # "phase.state" -> per start
-    best: Result | None
-    results: list[Result] = field(repr=False, default_factory=list)
+    best: Solution | None
+    results: list[Solution] = field(repr=False, default_factory=list)
 
     def spread(self) -> dict:
         """min / max / std over successful starts of the objective and each watched value."""
@@ -52,25 +51,15 @@ def multistart(
     watch_states: Sequence[tuple[str, str]] = (),
     minimize: bool = True,
     mesh: int | np.ndarray | dict = 20,
-    refinement: RefinementSettings | None = None,
     **solver_kwargs,
 ) -> MultiStartReport:
-    """Run `n_starts` solves from `perturb(base_guess, rng, i)`; watch_states lists
-    (phase, state) whose chosen initial values are reported. Without `refinement` all starts
-    share one built NLP on `mesh` (`Solver`); with it each start runs `solve_refined` from
-    `mesh`. solver_kwargs: scheme, options, callback, map_mode (as for `solve`)."""
+    """Run `n_starts` solves from `perturb(base_guess, rng, i)`, all sharing one NLP built on
+    `mesh` (`Solver`); watch_states lists (phase, state) whose chosen initial values are
+    reported. solver_kwargs: scheme, options, callback, map_mode (as for `solve`)."""
     rng = np.random.default_rng(seed)
     base = base_guess or generated_guess(ocp)
-    if refinement is None:
-        shared = Solver(ocp, **solver_kwargs)
-        results = [shared.solve(mesh, perturb(base, rng, i)) for i in range(n_starts)]
-    else:
-        results = [
-            solve_refined(
-                ocp, mesh, guess=perturb(base, rng, i), refinement=refinement, **solver_kwargs
-            )
-            for i in range(n_starts)
-        ]
+    shared = Solver(ocp, **solver_kwargs)
+    results = [shared.solve(mesh, perturb(base, rng, i)) for i in range(n_starts)]
     ok = np.array([r.success for r in results])
     obj = np.array([r.objective if r.success else np.nan for r in results])
     params = {n: np.array([r.parameters[n] for r in results]) for n in ocp.parameters}

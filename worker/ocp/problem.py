@@ -98,6 +98,11 @@ def _trace(fun: FunctionSpec, args: list[ca.SX], name: str) -> ca.SX | None:
     return out
 
 
+def _count(names: str) -> property:
+    """Read-only property: the length of the attribute `names`."""
+    return property(lambda self: len(getattr(self, names)))
+
+
 @dataclass
 class Phase:
     """One phase of a multi-phase OCP. Names must be unique across x, u, z within the phase.
@@ -140,21 +145,11 @@ class Phase:
     # Filled by finalize().
     fun: dict[str, ca.Function] = field(default_factory=dict, init=False, repr=False)
 
-    @property
-    def nx(self) -> int:
-        return len(self.states)
-
-    @property
-    def nu(self) -> int:
-        return len(self.controls)
-
-    @property
-    def nz(self) -> int:
-        return len(self.algebraics)
-
-    @property
-    def nd(self) -> int:
-        return len(self.data_names)
+    # numbers of states, controls, algebraic variables and data signals
+    nx = _count("states")
+    nu = _count("controls")
+    nz = _count("algebraics")
+    nd = _count("data_names")
 
     @property
     def free_duration(self) -> bool:
@@ -200,8 +195,7 @@ class Phase:
             raise ValueError(f"phase {self.name}: Lagrange term must be scalar")
         # common-subexpression elimination across the outputs: model functions called
         # separately (residual, capacity, limits) each rebuild e.g. the legs' inverse
-        # kinematics; measured on the ergometer: 2473 -> 1466 nodes, Lagrangian Hessian 36 %
-        # less CPU time
+        # kinematics (gain: ocp README, "Findings")
         f, g, h, L = ca.cse([f, g, h, L])
         self.fun["point"] = ca.Function(
             f"{self.name}_point",

@@ -1,8 +1,8 @@
 """Solution container with Parquet + JSON persistence.
 
-On-disk layout of `Result.save(dir)` (stable; the REST API and dashboard rely on it):
+On-disk layout of `Solution.save(dir)` (stable; the REST API and dashboard rely on it):
 
-    dir/metadata.json              see `Result.metadata()`; "format": "startlab-ocp-result/1"
+    dir/metadata.json              see `Solution.metadata()`; "format": "startlab-ocp-result/1"
     dir/trajectory_<phase>.parquet one row per collocation point of the phase, columns:
         t         absolute time [s] (phases follow each other; first phase starts at 0)
         tau       phase-local normalised time in [0, 1]
@@ -72,7 +72,7 @@ class PhaseTrajectory:
 
 
 @dataclass
-class Result:
+class Solution:
     scheme: str
     phases: dict[str, PhaseTrajectory]
     parameters: dict[str, float]
@@ -104,7 +104,7 @@ class Result:
         states for Hermite-Simpson, linear controls), and the phase duration. Only for an
         in-memory result (`can_sample`); a loaded one holds the collocation points only."""
         if self._sampler is None:
-            raise ValueError("sampling needs the in-memory Result (interpolating polynomials)")
+            raise ValueError("sampling needs the in-memory Solution (interpolating polynomials)")
         return self._sampler(phase, np.asarray(tau, float))
 
     def to_guess(self, with_duals: bool = False) -> Guess:
@@ -155,15 +155,14 @@ class Result:
     def save(self, directory: str | Path) -> Path:
         d = Path(directory)
         d.mkdir(parents=True, exist_ok=True)
-        for ph in self.phases.values():
-            ph.frame.to_parquet(d / f"trajectory_{ph.name}.parquet", index=False)
-        (d / "metadata.json").write_text(json.dumps(jsonable(self.metadata()), indent=2))
+        write_frames(d, "trajectory", {name: ph.frame for name, ph in self.phases.items()})
+        write_json(d / "metadata.json", self.metadata())
         return d
 
     @classmethod
-    def load(cls, directory: str | Path) -> Result:
+    def load(cls, directory: str | Path) -> Solution:
         d = Path(directory)
-        meta = json.loads((d / "metadata.json").read_text())
+        meta = read_json(d / "metadata.json")
         if meta.get("format") != FORMAT:
             raise ValueError(f"unknown result format {meta.get('format')!r}")
         phases = {}
@@ -188,6 +187,21 @@ class Result:
             accuracy=meta["accuracy"],
             version=meta["version"],
         )
+
+
+def write_frames(directory: Path, prefix: str, frames: dict[str, pd.DataFrame]) -> None:
+    """One Parquet file `<prefix>_<name>.parquet` per frame."""
+    for name, fr in frames.items():
+        fr.to_parquet(directory / f"{prefix}_{name}.parquet", index=False)
+
+
+def write_json(path: Path, data: dict) -> None:
+    """Metadata as indented plain JSON (`jsonable`)."""
+    path.write_text(json.dumps(jsonable(data), indent=2))
+
+
+def read_json(path: Path) -> dict:
+    return json.loads(path.read_text())
 
 
 def jsonable(o):

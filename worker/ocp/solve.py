@@ -1,4 +1,4 @@
-"""One solve: transcribe, guess, IPOPT, package a `Result`."""
+"""One solve: transcribe, guess, IPOPT, package a `Solution`."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from .guess import Guess, initial_vector, solution_sampler
 from .interpolation import HERMITE_SIMPSON
 from .ipopt import IpoptOptions, IpoptSolver, NlpSolution, ProgressCallback
 from .problem import OCP
-from .result import PhaseTrajectory, Result
+from .result import PhaseTrajectory, Solution
 from .transcription import Transcription
 
 # BLAS threads cost far more than they give on 2 cores (issue 4); set before casadi spawns any.
@@ -72,7 +72,7 @@ class Solver:
         guess: Guess | None = None,
         mesh_index: int = 0,
         settings: dict | None = None,
-    ) -> Result:
+    ) -> Solution:
         tr, ip = self.build(mesh, mesh_index)
         w0, lam = initial_vector(tr, guess)
         return package(tr, ip.solve(w0, lam), settings, self.n_check)
@@ -91,9 +91,9 @@ def solve(
     n_check: int = 8,
     settings: dict | None = None,
     jit: bool = False,
-) -> Result:
+) -> Solution:
     """Solve `ocp` on `mesh` (intervals per phase, or breakpoints in [0, 1]) and return a
-    `Result` whose `accuracy` holds the fine-sampled (n_check points per interval) maxima.
+    `Solution` whose `accuracy` holds the fine-sampled (n_check points per interval) maxima.
     jit: compiled interval functions (`compiled.py`)."""
     s = Solver(ocp, scheme, options, callback, map_mode, n_threads, n_check, jit)
     return s.solve(mesh, guess, mesh_index, settings)
@@ -101,7 +101,7 @@ def solve(
 
 def package(
     tr: Transcription, sol: NlpSolution, settings: dict | None = None, n_check: int = 8
-) -> Result:
+) -> Solution:
     phases, p = tr.unpack(sol.w)
     derivs = []
     trajs: dict[str, PhaseTrajectory] = {}
@@ -143,7 +143,7 @@ def package(
             for a in acc
         },
     }
-    return Result(
+    return Solution(
         scheme=tr.scheme,
         phases=trajs,
         parameters={n: float(v) for n, v in zip(tr.ocp.parameters, p, strict=True)},

@@ -1,6 +1,6 @@
 """Derived outputs and the work-energy audit of a solved problem.
 
-Work-energy audit (issue 4, Result): for every collocation interval [t_k, t_k+1] of every
+Work-energy audit (issue 4): for every collocation interval [t_k, t_k+1] of every
 phase, with E = T + V of the model (kinetic + gravitational + tyre-spring energy) and
 P = P_joint + P_ext (active + passive joint torques; crank load, tyre, damping, drag):
 
@@ -24,7 +24,7 @@ import casadi as ca
 import numpy as np
 import pandas as pd
 
-from worker.ocp import Result
+from worker.ocp import Solution
 
 from .phase import PhaseSpec, applied_torque_function
 
@@ -73,14 +73,14 @@ def derived_frame(spec: PhaseSpec, W: np.ndarray, p_ocp: np.ndarray, t: np.ndarr
 
 
 def energy_audit(
-    result: Result,
+    result: Solution,
     specs: dict[str, PhaseSpec],
     audit_rtol: float = 0.01,
     n_fine: int = 10,
 ) -> dict:
-    """Per-interval and total work-energy gaps (J) of an in-memory engine Result."""
+    """Per-interval and total work-energy gaps (J) of an in-memory engine Solution."""
     if not result.can_sample:
-        raise ValueError("energy_audit needs the in-memory Result (interpolating polynomials)")
+        raise ValueError("energy_audit needs the in-memory Solution (interpolating polynomials)")
     p_ocp = np.array(list(result.parameters.values()), float)
     per_phase, total, positive, work_abs = {}, 0.0, 0.0, 0.0
     for name, spec in specs.items():
@@ -133,7 +133,7 @@ def energy_audit(
     }
 
 
-def loop_error(result: Result, specs: dict[str, PhaseSpec], n_fine: int = 10) -> float:
+def loop_error(result: Solution, specs: dict[str, PhaseSpec], n_fine: int = 10) -> float:
     """Largest |φ| (m) of the interpolated solution on a fine sampling (all phases)."""
     p_ocp = np.array(list(result.parameters.values()), float)
     worst = 0.0

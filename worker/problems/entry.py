@@ -4,25 +4,21 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable
-from dataclasses import asdict
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from . import ergometer_predictive, ergometer_tracking, standing_start
-from .runner import ProblemResult
-from .settings import (
-    ErgometerPredictiveSettings,
-    ErgometerTrackingSettings,
-    StandingStartSettings,
-)
+from .runner import ProblemResult, run
 
-KINDS = {
-    "ergometer-predictive": (ErgometerPredictiveSettings, ergometer_predictive.run),
-    "ergometer-tracking": (ErgometerTrackingSettings, ergometer_tracking.run),
-    "standing-start": (StandingStartSettings, standing_start.run),
+PROBLEMS = {
+    p.kind: p
+    for p in (ergometer_predictive.PROBLEM, ergometer_tracking.PROBLEM, standing_start.PROBLEM)
 }
+# kind -> (settings class, run(settings, progress=None, models=None) -> ProblemResult)
+KINDS = {kind: (p.settings, partial(run, p)) for kind, p in PROBLEMS.items()}
 
 
 def settings_for(kind: str, settings: dict | None = None):
@@ -82,7 +78,7 @@ def solve_command(
 
     settings: dict = {}
     if athlete_file is not None:
-        settings["athlete"] = asdict(load_athlete(Path(athlete_file)))
+        settings["athlete"] = load_athlete(Path(athlete_file)).model_dump(mode="json")
     if trial is not None:
         if problem != "ergometer-tracking":
             raise ValueError("--trial is only used by ergometer-tracking")

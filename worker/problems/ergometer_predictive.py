@@ -9,98 +9,78 @@ activation bound (Sec. 3.4.1).
 Objective: J = -θ_c,f (scaled by OBJECTIVE_SCALE) instead of the thesis's J = 1/θ_c,f
 (eq. 4.3). Both have the same maximiser (1/θ is strictly decreasing for θ > 0) but -θ is
 linear, so it adds nothing to the Hessian of the Lagrangian and its gradient does not shrink
-as θ grows; `Result.objective` is therefore -θ_c,f [rad] and the summary reports θ_c,f.
+as θ grows; `Solution.objective` is therefore -θ_c,f [rad] and the summary reports θ_c,f.
 θ_c,f is the total crank angle, initial angle included, as in the thesis.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import get_args
 
 import numpy as np
 
 from worker.ocp import OCP, Guess, PhaseGuess
-from worker.sim import build_model
 from worker.sim.multibody import MultibodyModel
 
+from .contract import ErgometerPredictiveSettings
 from .guess import (
     angle_at_cadence,
     follow_crank,
     inverse_dynamics,
+    motion_values,
     pose_table,
     project_guess,
     rising_cadence,
 )
-from .phase import PhaseSpec, build_phase, names, prescale_guess_torques
-from .settings import ErgometerPredictiveSettings
+from .phase import PhaseSpec, build_phase, names
+from .runner import BuiltProblem, ProblemDefinition, check_model, settings_model
 
 OBJECTIVE_SCALE = 10.0
 PHASE = "ride"
 # settings.model: the fixed-hip model in either formulation, or the free-hip one (synthetic
 # tracking data); the first is the default
-MODELS = ("ergometer-minimal", "ergometer", "ergometer-free-minimal", "ergometer-free")
-
-
-def check_model(name: str, allowed: tuple[str, ...]) -> None:
-    if name not in allowed:
-        raise ValueError(f"model must be one of {allowed}, not {name!r}")
-
-
-@dataclass
-class BuiltProblem:
-    """An engine OCP with what the result layer needs to interpret it."""
-
-    kind: str
-    ocp: OCP
-    specs: dict[str, PhaseSpec]  # phase name -> spec (model, p_map)
-    guess: Guess
-    p_model: dict[str, np.ndarray]  # default model parameter vectors (for p_map numerics)
-    crank_state: dict[str, str]  # phase -> name of the crank state
-
-    def __post_init__(self) -> None:
-        # generated guesses carry applied torques (inverse dynamics); the torque state of the
-        # thesis's pre-scaled model is T_pre (phase.prescale_guess_torques)
-        for name, pg in self.guess.phases.items():
-            values = dict(pg.values)
-            prescale_guess_torques(values, self.specs[name], self.p_model[name], pg.t)
-            pg.values = values
+MODELS = get_args(ErgometerPredictiveSettings.model_fields["model"].annotation)
 
 
 def build(
-    settings: ErgometerPredictiveSettings,
-    model: MultibodyModel | None = None,
-    loop_tol: float | None = None,
+    s: ErgometerPredictiveSettings, model=None, loop_tol: float | None = None
 ) -> BuiltProblem:
-    s = settings
+    """The OCP of `s` for `model` (default: the settings' own) with loop band `loop_tol`
+    (default: s.loop_tol)."""
     check_model(s.model, MODELS)
-    model = model or build_model(s.model, s.make_athlete(), s.make_bicycle())
-    p_def = model.p_default.copy()
+    model = model or settings_model(s)
     p_names = list(model.p_names)
-    p_guess = dict(zip(p_names, p_def, strict=True))
+    default = dict(zip(p_names, model.p_default, strict=True))
+    p_guess = dict(default)
     p_guess.update(
         crank_inertia=s.crank_inertia, crank_load=s.crank_load, passive_scale=s.passive_scale
     )
     p_bounds = {n: (v, v) for n, v in p_guess.items()}
     if "hip_x" in p_names:  # fixed-hip model: the hip joint centre is free within the box
-        hx, hz = (float(p_def[0]), float(p_def[1])) if s.guess_hip is None else s.guess_hip
+        hip = (default["hip_x"], default["hip_z"])
         box = s.hip_box
-        p_bounds["hip_x"] = (p_def[0] - box, p_def[0] + box)
-        p_bounds["hip_z"] = (p_def[1] - box, p_def[1] + box)
-        p_guess.update(hip_x=hx, hip_z=hz)
+        p_bounds["hip_x"] = (hip[0] - box, hip[0] + box)
+        p_bounds["hip_z"] = (hip[1] - box, hip[1] + box)
+    theta_f = s.guess_final_angle
+    if theta_f is None:
+        theta_f = angle_at_cadence(s.guess_crank0, s.guess_final_cadence, s.duration)
+    guess = _guess_with_reachable_hip(model, s, p_guess, default, theta_f)
     x_names, _, _ = names(model)
     ic = x_names.index("crank")
 
-    x0 = {f"{n}_dot": (0.0, 0.0) for n in model.q_names}
-    x0.update({f"tau_{n}": (-s.initial_torque_max, s.initial_torque_max) for n in model.tau_names})
-    x0["crank"] = tuple(s.initial_crank)
+    start = {f"{n}_dot": (0.0, 0.0) for n in model.q_names}
+    start.update(
+        {f"tau_{n}": (-s.initial_torque_max, s.initial_torque_max) for n in model.tau_names}
+    )
+    start["crank"] = tuple(s.initial_crank)
     spec = PhaseSpec(
         name=PHASE,
         model=model,
         duration=s.duration,
         p_map=lambda p: p,
         q_bounds={"crank": (0.0, s.crank_upper)},
-        x0_bounds=x0,
-        mayer=lambda x0_, xf, T, p: -xf[ic],
+        x0_bounds=start,
+        mayer=lambda _x0, xf, T, p: -xf[ic],
         capacity_eps=s.capacity_eps,
         loop_tol=s.loop_tol if loop_tol is None else loop_tol,
         baumgarte=s.baumgarte,
@@ -115,14 +95,35 @@ def build(
         objective_scale=OBJECTIVE_SCALE,
     )
     p_num = np.array([p_guess[n] for n in p_names])
-    theta_f = s.guess_final_angle
-    if theta_f is None:
-        theta_f = angle_at_cadence(s.guess_crank0, s.guess_final_cadence, s.duration)
-    guess = ergometer_guess(model, p_num, s.duration, s.guess_crank0, theta_f)
-    guess.p = p_guess
-    return BuiltProblem(
-        "ergometer-predictive", ocp, {PHASE: spec}, guess, {PHASE: p_num}, {PHASE: "crank"}
-    )
+    return BuiltProblem("ergometer-predictive", ocp, {PHASE: spec}, guess, {PHASE: p_num})
+
+
+def _guess_with_reachable_hip(
+    model: MultibodyModel,
+    s: ErgometerPredictiveSettings,
+    p_guess: dict,
+    default: dict,
+    theta_f: float,
+) -> Guess:
+    """The rising-cadence guess with the hip at default + guess_hip_offset; where the legs
+    cannot reach the pedals from there (the pose projection fails), the offset is halved
+    towards the default hip, which the model's own pose reaches. Sets p_guess's hip."""
+    dx, dz = s.guess_hip_offset or (0.0, 0.0)
+    shrinks = (1.0, 0.5, 0.25, 0.0) if (dx, dz) != (0.0, 0.0) else (0.0,)
+    for shrink in shrinks:
+        if "hip_x" in p_guess:
+            hip = {"hip_x": default["hip_x"] + shrink * dx, "hip_z": default["hip_z"] + shrink * dz}
+            p_guess.update(hip)
+        p_num = np.array([p_guess[n] for n in model.p_names])
+        try:
+            guess = ergometer_guess(model, p_num, s.duration, s.guess_crank0, theta_f)
+        except RuntimeError:
+            if shrink == shrinks[-1]:
+                raise
+            continue
+        guess.p = p_guess
+        return guess
+    raise AssertionError("the default hip is always tried last")
 
 
 def ergometer_guess(
@@ -157,22 +158,7 @@ def ergometer_guess(
     )
 
 
-def motion_values(model: MultibodyModel, t, q, qd, qdd, tau=None, lam=None) -> dict:
-    """Guess time series by variable name from sampled motion (rows = samples)."""
-    v = {}
-    for i, n in enumerate(model.q_names):
-        v[n], v[f"{n}_dot"], v[f"{n}_ddot"] = q[:, i], qd[:, i], qdd[:, i]
-    if tau is not None:
-        dtau = np.gradient(tau, t, axis=0)
-        for i, n in enumerate(model.tau_names):
-            v[f"tau_{n}"], v[f"dtau_{n}"] = tau[:, i], dtau[:, i]
-    if lam is not None:
-        for i, n in enumerate(model.c_names):
-            v[f"lam_{n}"] = lam[:, i]
-    return v
-
-
-def summarize(result, derived) -> dict:
+def summarize(settings: ErgometerPredictiveSettings, result, derived) -> dict:
     """Thesis comparisons (Sec. 4.3.3): final and initial crank angle, first-stroke peak
     crank torque (largest crank torque during the first half revolution from the start)."""
     fr = result.phase(PHASE).frame
@@ -194,27 +180,9 @@ def summarize(result, derived) -> dict:
     }
 
 
-def run(settings: ErgometerPredictiveSettings, progress=None, model=None):
-    """Solve with mesh continuation, audit, summarise -> ProblemResult."""
-    from .runner import finish, solve_continuation
+# kind, settings class, models, build, summary fields (runner.ProblemDefinition)
+PROBLEM = ProblemDefinition(
+    "ergometer-predictive", ErgometerPredictiveSettings, settings_model, build, summarize
+)
 
-    model = model or build_model(settings.model, settings.make_athlete(), settings.make_bicycle())
-    result, built, report = solve_continuation(
-        lambda tol: build(settings, model, tol),
-        settings.solver,
-        progress,
-        settings=settings.to_dict(),
-        continuation_loop_tol=settings.continuation_loop_tol,
-    )
-    return finish(
-        "ergometer-predictive",
-        result,
-        built,
-        report,
-        settings.solver,
-        settings.to_dict(),
-        summarize,
-    )
-
-
-__all__ = ["BuiltProblem", "build", "ergometer_guess", "run", "summarize"]
+__all__ = ["MODELS", "PROBLEM", "build", "ergometer_guess", "summarize"]

@@ -5,9 +5,9 @@
 
 σ² are the variances of the measured signals (thesis), except where `settings.sigma` gives a
 standard deviation: by default the crank angle uses σ = 0.1 rad, because the variance of a
-monotonically rising crank angle is its trend (~500 rad² over 5.5 s), which made a 1.2 rad
-offset of the whole crank trajectory nearly free (measured on a synthetic trial: the fit
-shifted the crank and the leg angles, and the inertia ran to its bound). W are the weights,
+monotonically rising crank angle is its trend (~500 rad² over 5.5 s), which makes an offset of
+the whole crank trajectory nearly free (the fit then shifts the crank and the leg angles and
+trades the inertia against them; ocp README, "Findings"). W are the weights,
 M_i the nine active joint torques; the time average (1/T) only rescales J. The effective
 crank inertia is a free static parameter (Sec. 4.2.1). The crank torque T_C is the model's
 derived crank torque (pedal forces about the bottom bracket, from the loop-closure
@@ -24,23 +24,24 @@ start at rest necessarily).
 
 from __future__ import annotations
 
+from typing import get_args
+
 import casadi as ca
 import numpy as np
 
 from worker.ocp import OCP, Guess, PhaseGuess
-from worker.sim import build_model
 from worker.sim.multibody import MultibodyModel
 
-from .ergometer_predictive import BuiltProblem, check_model, motion_values
-from .guess import follow_crank, inverse_dynamics, pose_table, project_guess
+from .contract import ErgometerTrackingSettings, TrialData
+from .contract.problems import SIGNALS
+from .guess import follow_crank, inverse_dynamics, motion_values, pose_table, project_guess
 from .phase import PhaseSpec, applied_torque, build_phase
-from .settings import ErgometerTrackingSettings
+from .runner import BuiltProblem, ProblemDefinition, check_model, settings_model
 
 PHASE = "ride"
-SIGNALS = ("crank", "crank_torque", "hip", "knee", "ankle")
 OBJECTIVE_SCALE = 1.0
-HIP_REFERENCES = ("trunk", "vertical")
-MODELS = ("ergometer-free-minimal", "ergometer-free")  # settings.model, default first
+HIP_REFERENCES = get_args(ErgometerTrackingSettings.model_fields["hip_reference"].annotation)
+MODELS = get_args(ErgometerTrackingSettings.model_fields["model"].annotation)
 # simulated output tracked per signal besides the crank angle, by hip_reference
 TRACKED = {
     "trunk": ("crank_torque", "joint_angle_hip_r", "joint_angle_knee_r", "joint_angle_ankle_r"),
@@ -48,8 +49,10 @@ TRACKED = {
 }
 
 
-def trial_arrays(trial: dict) -> tuple[np.ndarray, np.ndarray]:
-    """(t, values[n_t, 5]) in SIGNALS order from a trial dict; t starts at 0."""
+def trial_arrays(trial: dict | TrialData) -> tuple[np.ndarray, np.ndarray]:
+    """(t, values[n_t, 5]) in SIGNALS order from a trial; t starts at 0."""
+    if isinstance(trial, TrialData):
+        trial = trial.series()
     missing = [k for k in ("t", *SIGNALS) if k not in trial]
     if missing:
         raise ValueError(f"trial is missing columns {missing} (need t, {', '.join(SIGNALS)})")
@@ -60,16 +63,13 @@ def trial_arrays(trial: dict) -> tuple[np.ndarray, np.ndarray]:
     return t - t[0], vals
 
 
-def build(
-    settings: ErgometerTrackingSettings,
-    model: MultibodyModel | None = None,
-    loop_tol: float | None = None,
-) -> BuiltProblem:
-    s = settings
+def build(s: ErgometerTrackingSettings, model=None, loop_tol: float | None = None) -> BuiltProblem:
+    """The OCP of `s` for `model` (default: the settings' own) with loop band `loop_tol`
+    (default: LOOP_TOL)."""
     if s.trial is None:
         raise ValueError("ergometer-tracking needs a trial")
     check_model(s.model, MODELS)
-    model = model or build_model(s.model, s.make_athlete(), s.make_bicycle())
+    model = model or settings_model(s)
     if s.hip_reference not in HIP_REFERENCES:
         raise ValueError(f"hip_reference must be one of {HIP_REFERENCES}, not {s.hip_reference!r}")
     from_vertical = s.hip_reference == "vertical"
@@ -83,6 +83,7 @@ def build(
     var = np.where(var > 0, var, 1.0)
     w = np.array([s.weights.get(k, 0.0) for k in SIGNALS], float)
     jt = [model.tau_names.index(n) for n in ("hip_r", "knee_r", "ankle_r")]
+    ic = model.q_names.index("crank")
     nq, nt = model.n_q, model.n_tau
 
     def lagrange(x, u, z, p, d):
@@ -92,7 +93,7 @@ def build(
         out = model.derived(q=q, qd=qd, qdd=qdd, tau=t_s, lam=lam, s=ca.SX(0, 1), p=p)
         th = out["joint_angle"]
         hip = out["thigh_angle_r"] if from_vertical else th[jt[0]]
-        sim = ca.vertcat(q[0], out["crank_torque"], hip, th[jt[1]], th[jt[2]])
+        sim = ca.vertcat(q[ic], out["crank_torque"], hip, th[jt[1]], th[jt[2]])
         err = (sim - d) ** 2 / ca.DM(var)
         return (ca.dot(ca.DM(w), err) + s.torque_weight * ca.sumsqr(tau)) / T
 
@@ -135,9 +136,7 @@ def build(
     p_num = np.array([p_guess[n] for n in p_names])
     guess = tracking_guess(model, p_num, t, vals, T)
     guess.p = p_guess
-    return BuiltProblem(
-        "ergometer-tracking", ocp, {PHASE: spec}, guess, {PHASE: p_num}, {PHASE: "crank"}
-    )
+    return BuiltProblem("ergometer-tracking", ocp, {PHASE: spec}, guess, {PHASE: p_num})
 
 
 def coordinate_bounds(model: MultibodyModel, name: str) -> tuple[float, float]:
@@ -181,48 +180,25 @@ def pearson_r(a: np.ndarray, b: np.ndarray) -> float:
     return float((a * b).sum() / den) if den > 0 else float("nan")
 
 
-def make_summarize(t_trial: np.ndarray, vals: np.ndarray, hip_reference: str = "trunk"):
-    def summarize(result, derived) -> dict:
-        fr, d = result.phase(PHASE).frame, derived[PHASE]
-        tt = fr["t"].to_numpy()
-        sim = {"crank": fr["crank"].to_numpy()}
-        for k, col in zip(SIGNALS[1:], TRACKED[hip_reference], strict=True):
-            sim[k] = d[col].to_numpy()
-        r = {}
-        for i, k in enumerate(SIGNALS):
-            r[k] = pearson_r(sim[k], np.interp(tt, t_trial, vals[:, i]))
-        return {
-            "crank_inertia": result.parameters["crank_inertia"],
-            "R": r,
-            "R_min_tracked": float(min(r.values())),
-            "hip_reference": hip_reference,
-            "thesis": {"crank_inertia": 33.5, "R_tracked_min": 0.995},
-        }
-
-    return summarize
-
-
-def run(settings: ErgometerTrackingSettings, progress=None, model=None):
-    from .runner import finish, solve_continuation
-
-    model = model or build_model(settings.model, settings.make_athlete(), settings.make_bicycle())
-    t, vals = trial_arrays(settings.trial)
-    result, built, report = solve_continuation(
-        lambda tol: build(settings, model, tol),
-        settings.solver,
-        progress,
-        settings=settings.to_dict(),
-        continuation_loop_tol=settings.continuation_loop_tol,
-    )
-    return finish(
-        "ergometer-tracking",
-        result,
-        built,
-        report,
-        settings.solver,
-        settings.to_dict(),
-        make_summarize(t, vals, settings.hip_reference),
-    )
+def summarize(settings: ErgometerTrackingSettings, result, derived) -> dict:
+    """Fitted crank inertia and the correlation (eq. 4.1) of every signal with the trial."""
+    t_trial, vals = trial_arrays(settings.trial)
+    hip_reference = settings.hip_reference
+    fr, d = result.phase(PHASE).frame, derived[PHASE]
+    tt = fr["t"].to_numpy()
+    sim = {"crank": fr["crank"].to_numpy()}
+    for k, col in zip(SIGNALS[1:], TRACKED[hip_reference], strict=True):
+        sim[k] = d[col].to_numpy()
+    r = {}
+    for i, k in enumerate(SIGNALS):
+        r[k] = pearson_r(sim[k], np.interp(tt, t_trial, vals[:, i]))
+    return {
+        "crank_inertia": result.parameters["crank_inertia"],
+        "R": r,
+        "R_min_tracked": float(min(r.values())),
+        "hip_reference": hip_reference,
+        "thesis": {"crank_inertia": 33.5, "R_tracked_min": 0.995},
+    }
 
 
 def synthetic_trial(
@@ -262,3 +238,9 @@ def synthetic_trial(
         v = np.interp(t, t0, src[k]) + rng.normal(0.0, noise.get(k, 0.0), len(t))
         out[k] = v.tolist()
     return out
+
+
+# kind, settings class, models, build, summary fields (runner.ProblemDefinition)
+PROBLEM = ProblemDefinition(
+    "ergometer-tracking", ErgometerTrackingSettings, settings_model, build, summarize
+)

@@ -1,12 +1,12 @@
 """Generated initial guesses: the rising-cadence guess of issue 4.
 
-Crank rate ω(t) = ω_f (1 - e^(-t/τ_c)) with τ_c = 1.5 s (a constant-cadence guess fell into
-IPOPT's restoration phase in the prototype), so θ(t) = θ0 + ω_f (t - τ_c (1 - e^(-t/τ_c))),
-ω_f chosen to reach a target final crank angle. The limbs follow the crank through a pose
-table over one revolution: for each crank angle the closed-chain pose with the ankles held at
-a nominal angle (unique two-link inverse kinematics per leg, hence periodic in the crank
-angle), q̇ = q'(θ) ω and q̈ = q''(θ) ω² + q'(θ) ω̇ by periodic finite differences. Torques,
-torque rates and multipliers start at zero.
+Crank rate ω(t) = ω_f (1 - e^(-t/τ_c)) with τ_c = 1.5 s, rising from rest as the problems
+do (a constant cadence contradicts their start at rest; ocp README, "Findings"), so
+θ(t) = θ0 + ω_f (t - τ_c (1 - e^(-t/τ_c))), ω_f chosen to reach a target final crank angle.
+The limbs follow the crank through a pose table over one revolution: for each crank angle the
+closed-chain pose with the ankles held at a nominal angle (unique two-link inverse kinematics
+per leg, hence periodic in the crank angle), q̇ = q'(θ) ω and q̈ = q''(θ) ω² + q'(θ) ω̇ by
+periodic finite differences. Torques, torque rates and multipliers start at zero.
 """
 
 from __future__ import annotations
@@ -155,3 +155,18 @@ def project_guess(model: MultibodyModel, values: dict, p: np.ndarray) -> dict:
     for i, n in enumerate(model.q_names):
         out[n], out[f"{n}_dot"], out[f"{n}_ddot"] = m[i], md[i], mdd[i]
     return out
+
+
+def motion_values(model: MultibodyModel, t, q, qd, qdd, tau=None, lam=None) -> dict:
+    """Guess time series by variable name from sampled motion (rows = samples)."""
+    v = {}
+    for i, n in enumerate(model.q_names):
+        v[n], v[f"{n}_dot"], v[f"{n}_ddot"] = q[:, i], qd[:, i], qdd[:, i]
+    if tau is not None:
+        dtau = np.gradient(tau, t, axis=0)
+        for i, n in enumerate(model.tau_names):
+            v[f"tau_{n}"], v[f"dtau_{n}"] = tau[:, i], dtau[:, i]
+    if lam is not None:
+        for i, n in enumerate(model.c_names):
+            v[f"lam_{n}"] = lam[:, i]
+    return v

@@ -13,7 +13,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .entry import KINDS, settings_for
+from .entry import PROBLEMS, settings_for
+from .runner import run
 
 
 def _spread(v: np.ndarray) -> dict:
@@ -37,22 +38,23 @@ def problem_multistart(
     progress: Callable[[dict], None] | None = None,
 ) -> dict:
     base = settings_for(kind, settings)
-    run = KINDS[kind][1]
+    problem = PROBLEMS[kind]
+    models = problem.models(base)
+    # the fixed-hip ergometer's hip joint centre is free: its guess is perturbed too
+    free_hip = kind == "ergometer-predictive" and "hip_x" in models.p_names
+    hip = (base.guess_hip_offset or (0.0, 0.0)) if free_hip else None
     rng = np.random.default_rng(seed)
     starts = []
     for i in range(n_starts):
         s = settings_for(kind, base.to_dict())
         s.guess_crank0 = float(base.guess_crank0 + rng.uniform(-crank_spread, crank_spread))
         if kind == "ergometer-predictive":
-            from worker.sim import build_model
-
-            m = build_model(s.model, s.make_athlete(), s.make_bicycle())
-            hx, hz = base.guess_hip or (float(m.p_default[0]), float(m.p_default[1]))
             d = rng.uniform(-hip_spread, hip_spread, 2) if i > 0 else np.zeros(2)
-            s.guess_hip = (hx + float(d[0]), hz + float(d[1]))
+            if hip is not None:
+                s.guess_hip_offset = (hip[0] + float(d[0]), hip[1] + float(d[1]))
         if i == 0:
             s.guess_crank0 = base.guess_crank0  # the unperturbed start is always included
-        pr = run(s, progress)
+        pr = run(problem, s, progress, models)
         sm = pr.summary
         starts.append(
             {

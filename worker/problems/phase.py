@@ -13,10 +13,9 @@ Torque model (`PhaseSpec.torque_model`):
   exactly, so away from τ = 0 this is the exact sign selection). The capacity enters as a
   factor, not as 2 n_tau nonlinear inequalities per point. The activation rate bound then
   limits T_pre, so at high joint speed (capacity factor << 1) a flexion-extension switch
-  takes as long as at rest: with our assumed ACTIVATION_TIME (0.1 s, the thesis gives no
-  number) the 5.5 s ergometer predictive problem (100 HS intervals) converged to θ_f = 51.3
-  rad against 78.7 rad for "capacity" (thesis 79.4), so it is not the default until the
-  thesis's rate bounds are known. On a 1 s problem it needed 35 IPOPT iterations against 58.
+  takes as long as at rest. With our assumed ACTIVATION_TIME (the thesis gives no number)
+  that costs the ergometer predictive problem much of its final crank angle (ocp README,
+  "Findings"), so it is not the default until the thesis's rate bounds are known.
 - "capacity" (default): τ is the applied torque itself, bounded by |τ| <= max C1 and by the
   two smooth path constraints -cap_ext(θ, θ̇) <= τ <= cap_flex(θ, θ̇). Same set of admissible applied
   torques at each instant; the activation rate bound then acts on T_s instead of T_pre.
@@ -27,12 +26,12 @@ Torque model (`PhaseSpec.torque_model`):
          problem-specific extras (e.g. the hip path constraint of the standing start)]
 The plain acceleration constraint (index 1) is exact in continuous time, but its discrete
 solution drifts off φ = 0: Hermite-Simpson's chord error on the pedal circle is systematic and
-accumulated to > 0.05 mm over 12 crank revolutions on 100-200 intervals, which made the
-±0.05 mm band infeasible (measured: IPOPT stalled at inf_pr ~0.04, "Infeasible_Problem_
-Detected"). Baumgarte terms (α = BAUMGARTE_ALPHA) leave the exact solution unchanged (φ ≡ 0,
-Φ_q q̇ ≡ 0 solve the stabilised equation) and turn the accumulated drift into a bounded error
-~ (per-step error / h) / α. The velocity-level invariant is not imposed separately: every
-problem here starts from rest (q̇ = 0) or from a state linked to a phase that satisfied it.
+accumulates over the crank revolutions beyond the ±0.05 mm band, which the NLP then cannot
+meet (ocp README, "Findings"). Baumgarte terms (α = BAUMGARTE_ALPHA) leave the exact solution
+unchanged (φ ≡ 0, Φ_q q̇ ≡ 0 solve the stabilised equation) and turn the accumulated drift into
+a bounded error ~ (per-step error / h) / α. The velocity-level invariant is not imposed
+separately: every problem here starts from rest (q̇ = 0) or from a state linked to a phase
+that satisfied it.
 
 Model parameters are an affine function of the OCP's static parameters (`p_map`), so one OCP
 parameter vector can serve two models (standing start: gate and track).
@@ -42,6 +41,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import get_args
 
 import casadi as ca
 import numpy as np
@@ -51,13 +51,14 @@ from worker.sim.dae import semi_explicit_dae
 from worker.sim.multibody import MultibodyModel
 from worker.sim.smoothing import neg, pos
 
-LOOP_TOL = 5e-5  # m, ±0.05 mm loop-closure band (issue 4; thesis Fig. B.3 showed 0.6 mm)
+from .contract.problems import BAUMGARTE_ALPHA, TorqueModel
+from .contract.solver import LOOP_TOL
+
 RESIDUAL_SCALE = 100.0  # N m, typical generalised force
 ACC_SCALE = 10.0  # m/s², typical pedal acceleration
 QDD_SCALE = 50.0  # rad/s², scale of q̈ variables
 LAM_SCALE = 500.0  # N, scale of pedal constraint forces
 CAPACITY_SCALE = 100.0  # N m
-BAUMGARTE_ALPHA = 50.0  # 1/s, constraint stabilisation (critically damped, ~0.02 s)
 
 
 @dataclass
@@ -101,7 +102,7 @@ def capacity(model: MultibodyModel, q, qd, p, eps: float | None):
     return cp, cn
 
 
-TORQUE_MODELS = ("prescaled", "capacity")
+TORQUE_MODELS = get_args(TorqueModel)
 TAU_WIDTH = 2.0  # N m, smooth sign split of T_pre (as active_torque.TAU_WIDTH)
 
 
@@ -247,17 +248,6 @@ def build_phase(spec: PhaseSpec) -> Phase:
         data_names=list(spec.data_names),
         data=spec.data,
     )
-
-
-def path_names(spec: PhaseSpec) -> list[str]:
-    m = spec.model
-    cap = (
-        [f"cap_pos_{n}" for n in m.tau_names] + [f"cap_neg_{n}" for n in m.tau_names]
-        if spec.torque_model == "capacity"
-        else []
-    )
-    extra = [e[0] for e in spec.extra_path]
-    return [f"loop_{c}" for c in m.c_names] + cap + extra + [f"limit_{n}" for n in m.limit_names]
 
 
 def prescale_guess_torques(values: dict, spec: PhaseSpec, p_model: np.ndarray, t) -> None:

@@ -1,45 +1,197 @@
-"""Solve a built problem with mesh (and loop-tolerance) continuation, then audit it.
+"""One `run` for every thesis problem: models, mesh refinement, audit, derived outputs, summary.
 
-Mesh sequence: solver.mesh, then doubled (warm-started from the previous solution through
-the scheme's own interpolating polynomials) up to solver.max_meshes meshes. The first mesh
-may use a looser loop-closure band (`continuation_loop_tol`, default 1 mm): on a coarse mesh
-the ±0.05 mm band is close to inconsistent with the discretised dynamics and IPOPT stalled
-in a poor local optimum (ergometer, 100 Hermite-Simpson intervals: θ_f 49.8 rad with the
-tight band against 78.4 rad loose, see bench/bench_problems.py); every later mesh uses the
-tight band. Convergence (issue 4): two consecutive tight-band meshes whose objectives differ
-by < objective_rtol, fine-sampled loop error <= path_tol, IPOPT success on the last mesh and
-a work-energy audit that does not flag it (a mesh that creates energy is not converged).
-Minimal-coordinate models (worker.sim.reduced) have no loop band: every mesh is tight.
+The refinement loop is the engine's (`worker.ocp.solve_refined`, rule and mesh sequence in
+worker/ocp/mesh.py) with the problem settings' `SolverSettings`; `ProblemHooks` adds:
+- loop-band continuation: with several meshes, the first one of a problem with loop
+  constraints uses the looser band `continuation_loop_tol` (default 1 mm), every later mesh
+  the tight one. On a coarse mesh the ±0.05 mm band is close to inconsistent with the
+  discretised dynamics and IPOPT stalls in a poor local optimum (ocp README, "Findings").
+  Minimal-coordinate models (worker.sim.reduced) have no loop band: every mesh is tight.
+- the checks of issue 4 in the convergence rule: the fine-sampled loop error is compared with
+  path_tol, and a mesh whose work-energy audit is flagged (it creates energy) is not converged.
+- progress events for the job service (see `worker.problems.entry.run_problem`).
+A problem module supplies only what differs (`ProblemDefinition`): its models, `build`, the
+mesh per phase and its summary fields.
 """
 
 from __future__ import annotations
 
-import json
-import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from worker.ocp import Cancelled, IpoptOptions, IterationInfo, Result, solve
-from worker.ocp.result import code_version, jsonable
+from worker.ocp import (
+    OCP,
+    Cancelled,
+    Guess,
+    IterationInfo,
+    MeshCheck,
+    RefinementHooks,
+    Solution,
+    Stage,
+    solve_refined,
+)
+from worker.ocp.result import code_version, read_json, write_frames, write_json
+from worker.sim import build_model
+from worker.sim.multibody import MultibodyModel
 
 from .audit import derived_frame, energy_audit, loop_error
-from .phase import LOOP_TOL
+from .contract import LOOP_TOL
+from .phase import PhaseSpec, prescale_guess_torques
 
 ProgressFn = Callable[[dict], None]
 
-__all__ = ["Cancelled", "ProblemResult", "solve_continuation"]
+__all__ = [
+    "BuiltProblem",
+    "Cancelled",
+    "ProblemDefinition",
+    "ProblemHooks",
+    "ProblemResult",
+    "check_model",
+    "run",
+    "settings_model",
+]
+
+
+def check_model(name: str, allowed: tuple[str, ...]) -> None:
+    if name not in allowed:
+        raise ValueError(f"model must be one of {allowed}, not {name!r}")
+
+
+def settings_model(settings) -> MultibodyModel:
+    """The model `settings.model` of the settings' athlete and bicycle."""
+    return build_model(settings.model, settings.make_athlete(), settings.make_bicycle())
+
+
+@dataclass
+class BuiltProblem:
+    """An engine OCP with what the result layer needs to interpret it."""
+
+    kind: str
+    ocp: OCP
+    specs: dict[str, PhaseSpec]  # phase name -> spec (model, p_map)
+    guess: Guess
+    p_model: dict[str, np.ndarray]  # default model parameter vectors (for p_map numerics)
+
+    def __post_init__(self) -> None:
+        # generated guesses carry applied torques (inverse dynamics); the torque state of the
+        # thesis's pre-scaled model is T_pre (phase.prescale_guess_torques)
+        for name, pg in self.guess.phases.items():
+            values = dict(pg.values)
+            prescale_guess_torques(values, self.specs[name], self.p_model[name], pg.t)
+            pg.values = values
+
+    @property
+    def has_loops(self) -> bool:
+        return any(spec.model.n_c for spec in self.specs.values())
+
+    @property
+    def loop_tol(self) -> float:
+        """The loop-closure band (m) of the phases with loop constraints; LOOP_TOL, the target
+        band, when there are none."""
+        return next((sp.loop_tol for sp in self.specs.values() if sp.model.n_c), LOOP_TOL)
+
+
+@dataclass(frozen=True)
+class ProblemDefinition:
+    """What distinguishes one thesis problem for `run`."""
+
+    kind: str
+    settings: type  # its settings class (worker.problems.contract)
+    models: Callable[[Any], Any]  # settings -> the model(s) `build` takes, built once per run
+    # (settings, models, loop_tol) -> BuiltProblem; loop_tol None: the problem's own band
+    build: Callable[[Any, Any, float | None], BuiltProblem]
+    # (settings, solution, derived frames by phase) -> the problem's own summary fields
+    summarize: Callable[[Any, Solution, dict[str, pd.DataFrame]], dict]
+    # (settings, n) -> intervals per phase of the mesh with n intervals; None: n in every phase
+    mesh: Callable[[Any, int], dict[str, int]] | None = None
+
+
+class ProblemHooks(RefinementHooks):
+    """The thesis problems' parts of the refinement loop (module docstring). Keeps the last
+    mesh's BuiltProblem and work-energy audit for `finish`."""
+
+    rule = (
+        "objective change < {objective_rtol} between consecutive tight-band meshes, "
+        "fine-sampled loop error <= {path_tol} m, IPOPT success, work-energy audit not flagged"
+    )
+    converged_reason = "objective change, loop error and audit within tolerance"
+
+    def __init__(
+        self, problem: ProblemDefinition, settings, models, progress: ProgressFn | None
+    ) -> None:
+        super().__init__()
+        self.problem, self.settings, self.models = problem, settings, models
+        self.progress = progress
+        self.n_meshes = settings.solver.n_meshes
+        self.built: BuiltProblem | None = None
+        self.audit: dict | None = None
+
+    def stage(self, relax: bool) -> Stage:
+        loose = self.settings.continuation_loop_tol if relax else None
+        self.built = self.problem.build(self.settings, self.models, loose)
+        relaxed = loose is not None and self.built.has_loops
+        return Stage(self.built.ocp, self.built.guess, relaxed)
+
+    def mesh(self, n: int) -> int | dict[str, int]:
+        return n if self.problem.mesh is None else self.problem.mesh(self.settings, n)
+
+    def check(self, solution: Solution) -> MeshCheck:
+        sv, specs = self.settings.solver, self.built.specs
+        lerr = loop_error(solution, specs)
+        self.audit = energy_audit(solution, specs, sv.audit_rtol, sv.n_audit)
+        record = {
+            "loop_tol": self.built.loop_tol,
+            "max_loop_error": lerr,
+            "audit_positive_gap": self.audit["positive_gap"],
+            "audit_flagged": self.audit["flagged"],
+        }
+        return MeshCheck(lerr, self.audit["flagged"], record)
+
+    def building(self, mesh_index: int, n_intervals: int) -> None:
+        if self.progress is not None:  # NLP construction; the first one may compile C
+            self.progress(
+                {
+                    "stage": "building",
+                    "mesh_step": mesh_index,
+                    "n_intervals": n_intervals,
+                    "percent": 100.0 * mesh_index / self.n_meshes,
+                }
+            )
+
+    def iteration_callback(self) -> Callable[[IterationInfo], None] | None:
+        """Progress after every IPOPT iteration (None without a progress function)."""
+        progress = self.progress
+        if progress is None:
+            return None
+        n_meshes, max_iter = self.n_meshes, self.settings.solver.max_iter
+
+        def cb(info: IterationInfo) -> None:
+            frac = min(info.iteration / max(max_iter, 1), 0.99)
+            progress(
+                {
+                    "iteration": int(info.iteration),
+                    "objective": float(info.objective),  # problem units (engine unscales)
+                    "inf_pr": float(info.inf_pr),
+                    "mesh_step": int(info.mesh_index),
+                    "n_intervals": int(info.n_intervals),
+                    "percent": 100.0 * (info.mesh_index + frac) / n_meshes,
+                }
+            )
+
+        return cb
 
 
 @dataclass
 class ProblemResult:
-    """Engine Result + derived outputs + audit + convergence + summary (see `save`)."""
+    """Engine Solution + derived outputs + audit + convergence + summary (see `save`)."""
 
     kind: str
-    result: Result
+    result: Solution
     derived: dict[str, pd.DataFrame]
     audit: dict
     convergence: dict
@@ -47,9 +199,20 @@ class ProblemResult:
     settings: dict
     version: str = field(default_factory=code_version)
 
-    @property
-    def flagged(self) -> bool:
-        return bool(self.audit.get("flagged", True))
+    @classmethod
+    def load(cls, directory: str | Path) -> ProblemResult:
+        d = Path(directory)
+        meta = read_json(d / "problem.json")
+        return cls(
+            meta["kind"],
+            Solution.load(d),
+            {n: pd.read_parquet(d / f) for n, f in meta["derived_files"].items()},
+            meta["audit"],
+            meta["convergence"],
+            meta["summary"],
+            meta["settings"],
+            meta["version"],
+        )
 
     def metadata(self) -> dict:
         return {
@@ -67,240 +230,65 @@ class ProblemResult:
         """dir/metadata.json + trajectory_<phase>.parquet (engine layout, worker.ocp.result),
         dir/derived_<phase>.parquet (model outputs at the collocation points) and
         dir/problem.json (kind, exact settings, code version, summary, audit, convergence)."""
-        d = Path(directory)
-        self.result.save(d)
-        for name, fr in self.derived.items():
-            fr.to_parquet(d / f"derived_{name}.parquet", index=False)
-        (d / "problem.json").write_text(json.dumps(jsonable(self.metadata()), indent=2))
+        d = self.result.save(directory)
+        write_frames(d, "derived", self.derived)
+        write_json(d / "problem.json", self.metadata())
         return d
 
-    @classmethod
-    def load(cls, directory: str | Path) -> ProblemResult:
-        d = Path(directory)
-        meta = json.loads((d / "problem.json").read_text())
-        res = Result.load(d)
-        derived = {n: pd.read_parquet(d / f) for n, f in meta["derived_files"].items()}
-        return cls(
-            meta["kind"],
-            res,
-            derived,
-            meta["audit"],
-            meta["convergence"],
-            meta["summary"],
-            meta["settings"],
-            meta["version"],
-        )
+
+def run(
+    problem: ProblemDefinition, settings, progress: ProgressFn | None = None, models=None
+) -> ProblemResult:
+    """Solve `problem` with `settings` (mesh refinement with loop-band continuation), audit,
+    summarise. models: as `problem.models(settings)` builds them (e.g. to reuse them).
+    progress: {"stage": "building", mesh_step, n_intervals, percent} before each NLP build and
+    {iteration, objective, inf_pr, mesh_step, n_intervals, percent} after each iteration;
+    raising Cancelled from it stops the solve (the exception propagates)."""
+    hooks = ProblemHooks(problem, settings, models or problem.models(settings), progress)
+    solution = solve_refined(
+        hooks,
+        settings.solver,
+        callback=hooks.iteration_callback(),
+        saved_settings=settings.to_dict(),
+    )
+    return finish(problem, settings, solution, hooks.built, hooks.audit)
 
 
-def _progress_adapter(progress: ProgressFn | None, n_meshes: int, max_iter: int):
-    if progress is None:
-        return None
-
-    def cb(info: IterationInfo):
-        frac = min(info.iteration / max(max_iter, 1), 0.99)
-        progress(
-            {
-                "iteration": int(info.iteration),
-                "objective": float(info.objective),  # problem units (engine unscales)
-                "inf_pr": float(info.inf_pr),
-                "mesh_step": int(info.mesh_index),
-                "n_intervals": int(info.n_intervals),
-                "percent": 100.0 * (info.mesh_index + frac) / n_meshes,
-            }
-        )
-
-    return cb
-
-
-class DualBlowupGuard:
-    """Iteration callback part: False (stop) once the dual infeasibility has stayed above
-    `threshold` for `patience` consecutive iterations (SolverSettings.guard_inf_du)."""
-
-    def __init__(self, threshold: float, patience: int) -> None:
-        self.threshold, self.patience = threshold, patience
-        self.run, self.tripped_at = 0, None
-
-    def __call__(self, info: IterationInfo) -> bool:
-        self.run = self.run + 1 if info.inf_du > self.threshold else 0
-        if self.run >= self.patience:
-            self.tripped_at = info.iteration
-            return False
-        return True
-
-
-def _with_guard(cb, guard: DualBlowupGuard | None):
-    if guard is None:
-        return cb
-
-    def both(info: IterationInfo):
-        if not guard(info):
-            return False
-        return cb(info) if cb is not None else None
-
-    return both
-
-
-def solve_continuation(
-    build: Callable[[float], object],
-    solver,
-    progress: ProgressFn | None = None,
-    settings: dict | None = None,
-    guess=None,
-    continuation_loop_tol: float | None = 1e-3,
-    mesh_of: Callable[[int], object] | None = None,
-) -> tuple[Result, object, dict]:
-    """build(loop_tol) -> BuiltProblem; returns (last Result, its BuiltProblem, report)."""
-    t_start = time.perf_counter()
-    records, prev, prev_tight = [], None, None
-    converged, reason = False, "max_meshes reached"
-    result, built = None, None
-    n_meshes = max(1, solver.max_meshes if solver.refine else 1)
-    for k in range(n_meshes):
-        opts = IpoptOptions(
-            tol=solver.tol,
-            constr_viol_tol=solver.constr_viol_tol,
-            max_iter=solver.max_iter,
-            max_cpu_time=solver.max_cpu_time,
-            mu_init=solver.warm_mu_init if k > 0 else None,
-            extra=dict(solver.ipopt_extra),
-        )
-        n = solver.mesh * 2**k
-        tight = not (k == 0 and n_meshes > 1 and continuation_loop_tol is not None)
-        tol = LOOP_TOL if tight else float(continuation_loop_tol)
-        t0 = time.perf_counter()
-        built = build(tol)
-        t_model = time.perf_counter() - t0
-        if all(spec.model.n_c == 0 for spec in built.specs.values()):
-            tight, tol = True, LOOP_TOL  # no loop band to relax (minimal coordinates)
-        cb = _progress_adapter(progress, n_meshes, solver.max_iter)
-        g = (guess or built.guess) if prev is None else prev.to_guess()
-        mesh = mesh_of(n) if mesh_of is not None else n
-        if progress is not None:  # NLP construction; the first one may compile C for a minute
-            n_int = sum(_n_int(mesh, ph.name) for ph in built.ocp.phases)
-            progress(
-                {
-                    "stage": "building",
-                    "mesh_step": k,
-                    "n_intervals": n_int,
-                    "percent": 100.0 * k / n_meshes,
-                }
-            )
-        guard = (
-            DualBlowupGuard(solver.guard_inf_du, solver.guard_iterations)
-            if solver.guard_inf_du is not None
-            else None
-        )
-
-        common = {
-            "settings": settings,
-            "mesh_index": k,
-            "map_mode": "thread" if solver.threads > 1 else "serial",
-            "n_threads": solver.threads,
-            "jit": solver.jit,
-        }
-        result = solve(built.ocp, mesh, solver.scheme, g, opts, _with_guard(cb, guard), **common)
-        guard_note, t_lost = None, 0.0
-        if guard is not None and guard.tripped_at is not None:
-            guard_note = (
-                f"dual infeasibility > {solver.guard_inf_du:g} for {solver.guard_iterations} "
-                f"iterations (stopped at iteration {guard.tripped_at}); re-solved with mu_max "
-                f"{solver.guard_mu_max:g}"
-            )
-            t_lost = result.stats["t_build"] + result.stats["t_solve"]
-            retry = replace(opts, extra={**opts.extra, "mu_max": solver.guard_mu_max})
-            result = solve(built.ocp, mesh, solver.scheme, g, retry, cb, **common)
-        st = result.stats
-        lerr = loop_error(result, built.specs)
-        aud = energy_audit(result, built.specs, solver.audit_rtol, solver.n_audit)
-        change = None
-        if tight and prev_tight is not None:
-            change = abs(result.objective - prev_tight.objective) / max(abs(result.objective), 1e-8)
-        records.append(
-            {
-                "mesh_index": k,
-                "n_intervals": {ph.name: _n_int(mesh, ph.name) for ph in built.ocp.phases},
-                "loop_tol": tol,
-                "objective": result.objective,
-                "iterations": st["iterations"],
-                "status": st["status"],
-                "success": st["success"],
-                "max_loop_error": lerr,
-                "max_defect": result.accuracy["max_defect"],
-                "max_path_violation": result.accuracy["max_path_violation"],
-                "objective_change": change,
-                "audit_positive_gap": aud["positive_gap"],
-                "audit_flagged": aud["flagged"],
-                "t_build": st["t_build"] + t_model,
-                "t_solve": st["t_solve"] + t_lost,  # a guarded mesh: both attempts
-                "guard": guard_note,
-            }
-        )
-        if st["cancelled"]:
-            raise Cancelled(f"cancelled on mesh {k} after {st['iterations']} iterations")
-        if (
-            change is not None
-            and change < solver.objective_rtol
-            and lerr <= solver.path_tol
-            and st["success"]
-            and not aud["flagged"]
-        ):
-            converged, reason = True, "objective change, loop error and audit within tolerance"
-            break
-        prev = result
-        if tight:
-            prev_tight = result
-    report = {
-        "converged": converged,
-        "reason": reason,
-        "meshes": records,
-        "t_total": time.perf_counter() - t_start,
-        "rule": (
-            f"objective change < {solver.objective_rtol} between consecutive tight-band meshes, "
-            f"fine-sampled loop error <= {solver.path_tol} m, IPOPT success, "
-            "work-energy audit not flagged"
-        ),
-    }
-    result.convergence = report
-    return result, built, report
-
-
-def _n_int(mesh, name: str) -> int:
-    if isinstance(mesh, dict):
-        v = mesh[name]
-        return int(v) if np.isscalar(v) else len(v) - 1
-    return int(mesh)
-
-
-def finish(kind: str, result: Result, built, report: dict, solver, settings: dict, summary_fn):
-    """Derived outputs, audit and the summary of a solved problem."""
-    p = np.array(list(result.parameters.values()), float)
+def finish(
+    problem: ProblemDefinition, settings, solution: Solution, built: BuiltProblem, audit: dict
+) -> ProblemResult:
+    """Derived outputs and the summary of a solved problem (`audit`: its last mesh's)."""
+    p = np.array(list(solution.parameters.values()), float)
     derived = {}
     for name, spec in built.specs.items():
-        tr = result.phases[name]
+        tr = solution.phases[name]
         cols = [*tr.states, *tr.controls, *tr.algebraics]
         derived[name] = derived_frame(spec, tr.frame[cols].to_numpy().T, p, tr.t)
-    audit = energy_audit(result, built.specs, solver.audit_rtol, solver.n_audit)
-    last = report["meshes"][-1]
+    report = solution.convergence
+    meshes = report["meshes"]
+    last = meshes[-1]
     summary = {
-        "problem": kind,
-        "objective": result.objective,
-        "status": result.stats["status"],
-        "success": result.success,
-        "iterations": result.stats["iterations"],
-        "iterations_total": sum(m["iterations"] for m in report["meshes"]),
-        "t_build": sum(m["t_build"] for m in report["meshes"]),
-        "t_solve": sum(m["t_solve"] for m in report["meshes"]),
+        "problem": problem.kind,
+        "objective": solution.objective,
+        "status": solution.stats["status"],
+        "success": solution.success,
+        "iterations": solution.stats["iterations"],
+        "iterations_total": sum(m["iterations"] for m in meshes),
+        "t_build": sum(m["t_build"] for m in meshes),
+        "t_solve": sum(m["t_solve"] for m in meshes),
         "t_total": report["t_total"],
         "mesh": last["n_intervals"],
-        "scheme": result.scheme,
+        "scheme": solution.scheme,
         "converged": report["converged"],
         "max_loop_error": last["max_loop_error"],
         "audit_total_gap": audit["total_gap"],
         "audit_positive_gap": audit["positive_gap"],
         "audit_flagged": audit["flagged"],
-        "parameters": dict(result.parameters),
-        "timings": result.stats.get("timings", {}),
+        "parameters": dict(solution.parameters),
+        "timings": solution.stats.get("timings", {}),
     }
-    summary.update(summary_fn(result, derived))
-    summary["optimal"] = bool(result.success and not audit["flagged"])
-    return ProblemResult(kind, result, derived, audit, report, summary, settings)
+    summary.update(problem.summarize(settings, solution, derived))
+    summary["optimal"] = bool(solution.success and not audit["flagged"])
+    return ProblemResult(
+        problem.kind, solution, derived, audit, report, summary, settings.to_dict()
+    )

@@ -27,17 +27,19 @@ from worker.sim import build_model
 from worker.sim.multibody import MultibodyModel
 from worker.sim.pose import solve_pose
 
-from .ergometer_predictive import BuiltProblem, check_model, motion_values
-from .guess import inverse_dynamics, project_guess, rising_cadence
+from .contract import StandingStartSettings
+from .guess import follow_crank, inverse_dynamics, motion_values, project_guess, rising_cadence
 from .phase import PhaseSpec, build_phase, names
-from .settings import StandingStartSettings
+from .runner import BuiltProblem, ProblemDefinition, check_model
 
 SADDLE_NOSE = 0.13  # m, saddle nose ahead of the saddle reference point, assumption
 HIP_EPS = 0.01  # m, smooth-max width of the hip path constraint
 STANDING_HIP = (-0.02, 0.80)  # m, hip joint centre vs BB of the guess pose (out of the saddle)
 OBJECTIVE_SCALE = 10.0
 GATE, LAUNCH = "prelaunch", "launch"
-P_NAMES = ["crank_angle", "z_release", "k_z", "c_z", "c_rr", "tyre_mu", "cda", "passive_scale"]
+# OCP parameters besides the launch model's own (tyre, drag, passive torques): the clamped crank
+# angle (a parameter of the pre-launch model, as is passive_scale) and the release height
+RELEASE_P = ("crank_angle", "z_release")
 
 
 def _smax(a, b, eps=HIP_EPS):
@@ -78,43 +80,67 @@ def hip_margin_fun(model: MultibodyModel, bike, clearance: float):
     return f
 
 
-def build(
-    settings: StandingStartSettings,
-    models: tuple[MultibodyModel, MultibodyModel] | None = None,
-    loop_tol: float | None = None,
-) -> BuiltProblem:
-    s = settings
+def ocp_parameters(gate: MultibodyModel, track: MultibodyModel) -> list[str]:
+    """Names of the OCP's static parameters; every model parameter is one of them."""
+    p_names = [*RELEASE_P, *track.p_names]
+    missing = set(gate.p_names) - set(p_names)
+    if missing:
+        raise ValueError(f"pre-launch model parameters {sorted(missing)} have no OCP parameter")
+    return p_names
+
+
+def parameter_map(p_names: list[str], model: MultibodyModel):
+    """p_map of a phase: the model's parameter vector picked by name from the OCP's."""
+    idx = [p_names.index(n) for n in model.p_names]
+    return lambda p: ca.vertcat(*[p[i] for i in idx])
+
+
+def release_mapping(gate: MultibodyModel, track: MultibodyModel, p_names: list[str]):
+    """Link mapping x0[launch] = release(xf[prelaunch], p): the rider's coordinates, rates and
+    joint torques carried over by name; the bicycle as the gate held it: x = 0, z = z_release,
+    pitch 0, front wheel 0, crank = crank_angle, all frame, wheel and crank rates 0, tyre
+    slips 0."""
+    gate_x, track_x = names(gate)[0], names(track)[0]
+    lost = set(gate_x) - set(track_x)
+    if lost:
+        raise ValueError(f"pre-launch states {sorted(lost)} have no launch state")
+    iz, ic = p_names.index("z_release"), p_names.index("crank_angle")
+
+    def release(xf, p):
+        at_gate = {"z": p[iz], "crank": p[ic]}
+        return ca.vertcat(
+            *[xf[gate_x.index(n)] if n in gate_x else at_gate.get(n, 0.0) for n in track_x]
+        )
+
+    return release
+
+
+def build(s: StandingStartSettings, models=None, loop_tol: float | None = None) -> BuiltProblem:
+    """The OCP of `s` for models = (pre-launch, launch) (default: `build_models(s)`) with loop
+    band `loop_tol` (default: LOOP_TOL)."""
     bike = s.make_bicycle()
     models = models or build_models(s)
     gate, track = models
     assert gate.tau_names == track.tau_names
-    tp = bike.tyre
-    z_static = float(track.q_default[1])
+    p_names = ocp_parameters(gate, track)
+    iz = track.q_names.index("z")
     p_guess = {
         "crank_angle": s.guess_crank0,
-        "z_release": z_static,
-        "k_z": tp.k_z,
-        "c_z": tp.c_z,
-        "c_rr": tp.c_rr,
-        "tyre_mu": tp.D,
+        "z_release": float(track.q_default[iz]),
+        **{n: float(v) for n, v in zip(track.p_names, track.p_default, strict=True)},
         "cda": s.cda,
         "passive_scale": s.passive_scale,
     }
-    zb = (track.q_lower[1], track.q_upper[1])
     p_bounds = {n: (v, v) for n, v in p_guess.items()}
     p_bounds["crank_angle"] = tuple(s.initial_crank)
-    p_bounds["z_release"] = zb
+    p_bounds["z_release"] = (track.q_lower[iz], track.q_upper[iz])
     tol = {} if loop_tol is None else {"loop_tol": loop_tol}
-
-    gx, _, _ = names(gate)
-    tx, _, _ = names(track)
-    ix = tx.index("x")
-    nqg, nt = gate.n_q, gate.n_tau
+    ix = names(track)[0].index("x")
     gate_spec = PhaseSpec(
         name=GATE,
         model=gate,
         duration=s.prelaunch,
-        p_map=lambda p: ca.vertcat(p[0], p[7]),
+        p_map=parameter_map(p_names, gate),
         x0_bounds={f"{n}_dot": (0.0, 0.0) for n in gate.q_names},
         extra_path=[("hip_seat", hip_margin_fun(gate, bike, s.seat_clearance), 0.0, np.inf, 0.05)],
         capacity_eps=s.capacity_eps,
@@ -125,38 +151,43 @@ def build(
         name=LAUNCH,
         model=track,
         duration=s.launch,
-        p_map=lambda p: p[2:8],
+        p_map=parameter_map(p_names, track),
         extra_path=[("hip_seat", hip_margin_fun(track, bike, s.seat_clearance), 0.0, np.inf, 0.05)],
         mayer=lambda x0, xf, T, p: -xf[ix],
         capacity_eps=s.capacity_eps,
         torque_model=s.torque_model,
         **tol,
     )
-
-    def release(xf, p):
-        qg, qdg, taug = xf[:nqg], xf[nqg : 2 * nqg], xf[2 * nqg : 2 * nqg + nt]
-        return ca.vertcat(0.0, p[1], 0.0, 0.0, p[0], qg, ca.SX.zeros(5), qdg, taug, ca.SX.zeros(2))
-
     ocp = OCP(
         [build_phase(gate_spec), build_phase(launch_spec)],
-        parameters=P_NAMES,
+        parameters=p_names,
         p_bounds=p_bounds,
         p_guess=p_guess,
         p_scale={"crank_angle": 1.0, "z_release": 0.01, "k_z": 1e5, "c_z": 1e3},
-        links=[Link(GATE, LAUNCH, release)],
+        links=[Link(GATE, LAUNCH, release_mapping(gate, track, p_names))],
         objective_scale=OBJECTIVE_SCALE,
     )
     guess = standing_guess(gate, track, bike, s, p_guess)
-    p_gate = np.array([s.guess_crank0, s.passive_scale])
-    p_track = np.array([p_guess[n] for n in P_NAMES[2:]])
+    p_gate = np.array([p_guess[n] for n in gate.p_names])
+    p_track = np.array([p_guess[n] for n in track.p_names])
     return BuiltProblem(
         "standing-start",
         ocp,
         {GATE: gate_spec, LAUNCH: launch_spec},
         guess,
         {GATE: p_gate, LAUNCH: p_track},
-        {LAUNCH: "crank"},
     )
+
+
+def phase_mesh(settings: StandingStartSettings, n: int) -> dict[str, int]:
+    """Intervals per phase when the launch has n: the pre-launch keeps its first-mesh ratio
+    mesh_gate / solver.mesh."""
+    return {GATE: max(2, round(n * settings.mesh_gate / settings.solver.mesh)), LAUNCH: n}
+
+
+def model_parameters(model: MultibodyModel, values: dict) -> np.ndarray:
+    """The model's parameter vector from values by name."""
+    return np.array([values[n] for n in model.p_names])
 
 
 def rider_table(gate: MultibodyModel, bb_height: float, theta0: float, n: int = 36):
@@ -166,7 +197,8 @@ def rider_table(gate: MultibodyModel, bb_height: float, theta0: float, n: int = 
     qs = np.zeros((n, gate.n_q))
     q = gate.q_default.copy()
     for k, a in enumerate(angles):
-        q = solve_pose(gate, np.array([a, 1.0]), q, point_targets={"hip_r": target})
+        p = model_parameters(gate, {"crank_angle": a, "passive_scale": 1.0})
+        q = solve_pose(gate, p, q, point_targets={"hip_r": target})
         qs[k] = q
     return angles, qs
 
@@ -176,9 +208,8 @@ def standing_guess(gate, track, bike, s: StandingStartSettings, p_guess: dict) -
     coordinate models: their parents' guess, projected)."""
     if gate.parent is not None:
         g = standing_guess(gate.parent, track.parent, bike, s, p_guess)
-        p_gate = np.array([s.guess_crank0, s.passive_scale])
-        p_track = np.array([p_guess[n] for n in P_NAMES[2:]])
-        for name, model, p in ((GATE, gate, p_gate), (LAUNCH, track, p_track)):
+        for name, model in ((GATE, gate), (LAUNCH, track)):
+            p = model_parameters(model, p_guess)
             g.phases[name].values = project_guess(model, g.phases[name].values, p)
         return g
     th0 = s.guess_crank0
@@ -187,7 +218,7 @@ def standing_guess(gate, track, bike, s: StandingStartSettings, p_guess: dict) -
     tg = np.linspace(0.0, s.prelaunch, 21)
     qg = np.tile(qs[0], (len(tg), 1))
     zg = np.zeros_like(qg)
-    pg = np.array([th0, s.passive_scale])
+    pg = model_parameters(gate, p_guess)
     taug, lamg = inverse_dynamics(gate, qg, zg, zg, None, pg)
     gv = motion_values(gate, tg, qg, zg, zg, taug, lamg)
     # launch: rising cadence, rider following the crank, bicycle rolling without slip
@@ -195,24 +226,24 @@ def standing_guess(gate, track, bike, s: StandingStartSettings, p_guess: dict) -
     gear_r = bike.gear_ratio * bike.wheel_radius
     th_f = th0 + s.guess_distance / gear_r
     th, w, wd = rising_cadence(tl, th0, th_f)
-    from .guess import follow_crank
-
     aug = np.column_stack([angles, qs])  # crank as column 0 for follow_crank
     qr, qdr, qddr = follow_crank(angles, aug, 0, th, w, wd)
     nt_ = len(tl)
+    col = {n: i for i, n in enumerate(track.q_names)}
     q = np.zeros((nt_, track.n_q))
     qd, qdd = np.zeros_like(q), np.zeros_like(q)
+    ix, fw = col["x"], col["front_wheel"]
     x = gear_r * (th - th0)
-    q[:, 0], qd[:, 0], qdd[:, 0] = x, gear_r * w, gear_r * wd
-    q[:, 1] = p_guess["z_release"]
+    q[:, ix], qd[:, ix], qdd[:, ix] = x, gear_r * w, gear_r * wd
+    q[:, col["z"]] = p_guess["z_release"]
     r0 = bike.wheel_radius
-    q[:, 3], qd[:, 3], qdd[:, 3] = x / r0, qd[:, 0] / r0, qdd[:, 0] / r0
-    q[:, 4:], qd[:, 4:], qdd[:, 4:] = qr, qdr, qddr
-    pt = np.array([p_guess[n] for n in P_NAMES[2:]])
-    tau, lam = inverse_dynamics(track, q, qd, qdd, np.zeros((nt_, 2)), pt)
+    q[:, fw], qd[:, fw], qdd[:, fw] = x / r0, qd[:, ix] / r0, qdd[:, ix] / r0
+    rider = [col[n] for n in ("crank", *gate.q_names)]  # the columns of follow_crank's output
+    q[:, rider], qd[:, rider], qdd[:, rider] = qr, qdr, qddr
+    pt = model_parameters(track, p_guess)
+    tau, lam = inverse_dynamics(track, q, qd, qdd, np.zeros((nt_, track.n_s)), pt)
     lv = motion_values(track, tl, q, qd, qdd, tau, lam)
-    lv["slip_rear"] = np.zeros(nt_)
-    lv["slip_front"] = np.zeros(nt_)
+    lv.update({n: np.zeros(nt_) for n in track.s_names})  # tyre slips
     return Guess(
         phases={
             GATE: PhaseGuess(tg, gv, s.prelaunch),
@@ -222,8 +253,9 @@ def standing_guess(gate, track, bike, s: StandingStartSettings, p_guess: dict) -
     )
 
 
-def summarize(result, derived) -> dict:
-    """Distance at the end, initial crank angle, pre-launch hip rock and the reset."""
+def summarize(settings: StandingStartSettings, result, derived) -> dict:
+    """Distance at the end, speeds at release and at the end, initial crank angle, pre-launch
+    hip rock and the reset."""
     g, launch = result.phase(GATE).frame, result.phase(LAUNCH).frame
     dg, dl = derived[GATE], derived[LAUNCH]
     hx = dg["hip_rel_bb_x"].to_numpy()
@@ -241,7 +273,11 @@ def summarize(result, derived) -> dict:
         "distance": float(launch["x"].iloc[-1]),
         "duration": float(g["t"].iloc[-1] + result.phase(LAUNCH).duration),
         "initial_crank_angle_deg": float(np.degrees(result.parameters["crank_angle"])),
-        "release_speed": float(launch["x_dot"].iloc[-1]),
+        # the bicycle leaves the gate at rest (clamped until then, Sec. 5.2.1); what the
+        # pre-launch gains is the forward speed of the rider + bicycle centre of mass at the
+        # release (Sec. 1.2's first pre-launch goal, Fig. C.4): the launch's first point (the
+        # pre-launch model's centre of mass is the rider's alone)
+        "release_speed": float(dl["system_com_velocity_x"].iloc[0]),
         "final_speed": float(launch["x_dot"].iloc[-1]),
         "prelaunch_hip_rock_back": rock_back,
         "prelaunch_hip_forward_at_release": forward,
@@ -252,21 +288,7 @@ def summarize(result, derived) -> dict:
     }
 
 
-def run(settings: StandingStartSettings, progress=None, models=None):
-    from .runner import finish, solve_continuation
-
-    models = models or build_models(settings)
-    result, built, report = solve_continuation(
-        lambda tol: build(settings, models, tol),
-        settings.solver,
-        progress,
-        settings=settings.to_dict(),
-        continuation_loop_tol=settings.continuation_loop_tol,
-        mesh_of=lambda n: {
-            GATE: max(2, round(n * settings.mesh_gate / settings.solver.mesh)),
-            LAUNCH: n,
-        },
-    )
-    return finish(
-        "standing-start", result, built, report, settings.solver, settings.to_dict(), summarize
-    )
+# kind, settings class, models, build, summary fields, mesh (runner.ProblemDefinition)
+PROBLEM = ProblemDefinition(
+    "standing-start", StandingStartSettings, build_models, build, summarize, phase_mesh
+)

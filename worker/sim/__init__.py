@@ -1,9 +1,10 @@
 """StartLab science core: athlete, actuators, tyre, bicycle and the cyclist models.
 
-NumPy + CasADi only (no web, database or Celery imports). Entry points:
+NumPy, CasADi and pydantic (the parameter models) only: no web, database or Celery imports.
+Entry points:
 
-    from worker.sim import Athlete, Bicycle, build_model
-    model = build_model("track", Athlete(height_m=1.83, mass_kg=92.0), Bicycle())
+    from worker.sim import AthleteBody, Bicycle, build_model
+    model = build_model("track", AthleteBody(height_m=1.83, mass_kg=92.0), Bicycle())
     r = model.residual(q, qd, qdd, tau, lam, s, p)     # implicit dynamics, see multibody.py
 
 Models: "ergometer" (fixed hip, 3 DOF), "ergometer-free" (6 DOF), "track" (10 DOF),
@@ -12,13 +13,12 @@ listed in each model's module docstring (ergometer.py, track.py) and on the retu
 MultibodyModel (q_names, p_names, s_names, tau_names, c_names).
 """
 
-from importlib import import_module
-from typing import Any
+from worker.lazy import lazy_exports
 
 # Imported on first use: the CasADi-free modules (units, names, anthropometry) serve the API
 # process, which must not load CasADi.
 _EXPORTS = {
-    "Athlete": "worker.sim.anthropometry",
+    "AthleteBody": "worker.sim.anthropometry",
     "SegmentOverride": "worker.sim.anthropometry",
     "Bicycle": "worker.sim.bicycle",
     "MODEL_NAMES": "worker.sim.models",
@@ -27,8 +27,4 @@ _EXPORTS = {
 }
 __all__ = sorted(_EXPORTS)
 
-
-def __getattr__(name: str) -> Any:
-    if name not in _EXPORTS:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(import_module(_EXPORTS[name]), name)
+__getattr__ = lazy_exports(__name__, _EXPORTS)

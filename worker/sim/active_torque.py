@@ -52,7 +52,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from worker.sim.anthropometry import Athlete
+from worker.sim.anthropometry import AthleteBody
+from worker.sim.names import ARM_JOINTS, C1_GROUPS, JOINT_GROUPS, LEG_JOINTS
 from worker.sim.smoothing import neg, pos, step
 
 OMEGA_EPS = 0.02  # rad/s, width of the concentric/eccentric blend
@@ -84,11 +85,7 @@ ANDERSON: dict[str, AndersonParams] = {
     "ankle_dorsi": AndersonParams(90.0, 1.510, -0.187, 0.699, 1.940, 0.828),
 }
 # joint -> (group for positive torque, group for negative torque), Table 3.2 signs
-LOWER_GROUPS = {
-    "hip": ("hip_flex", "hip_ext"),
-    "knee": ("knee_flex", "knee_ext"),
-    "ankle": ("ankle_dorsi", "ankle_plantar"),
-}
+LOWER_GROUPS = {j: JOINT_GROUPS[j] for j in LEG_JOINTS}
 
 # eq. 3.9 constants (van Soest et al. [60]: S, Tr; Alexander [29]: Γ; thesis: ω_max)
 UPPER_S = 2.0
@@ -132,11 +129,8 @@ UPPER_T_ISO_ONE_ARM = {
     "wrist_ulnar": 9.5,  # Delp et al. 1996, mean peak, males
 }
 UPPER_T_ISO_PAIR = {k: 2.0 * v for k, v in UPPER_T_ISO_ONE_ARM.items()}
-UPPER_GROUPS = {
-    "shoulder": ("shoulder_flex", "shoulder_ext"),
-    "elbow": ("elbow_flex", "elbow_ext"),
-    "wrist": ("wrist_radial", "wrist_ulnar"),
-}
+UPPER_GROUPS = {j: JOINT_GROUPS[j] for j in ARM_JOINTS}
+assert set(ANDERSON) | set(UPPER_T_ISO_ONE_ARM) == set(C1_GROUPS)
 
 
 def anderson_g(u, c4: float, c5: float):
@@ -215,22 +209,22 @@ class JointActuator:
         return max(self.c1_pos, self.c1_neg) / ACTIVATION_TIME
 
 
-def joint_actuator(athlete: Athlete, joint: str, side: str) -> JointActuator:
+def joint_actuator(athlete: AthleteBody, joint: str, side: str) -> JointActuator:
     """Actuator of `joint` ("hip", "knee", "ankle", "shoulder", "elbow", "wrist") for
     side "left"/"right" (legs) or "both" (the lumped arm pair)."""
-    scale = athlete.strength(side, joint)
+    scale = athlete.strength_scale(side, joint)
     if joint in LOWER_GROUPS:
         gp, gn = LOWER_GROUPS[joint]
 
         def prm(g: str) -> AndersonParams:
             base = ANDERSON[g]
-            c1 = athlete.c1_overrides.get(g, base.c1) * scale
+            c1 = athlete.c1_torque(g, base.c1) * scale
             return AndersonParams(c1, base.c2, base.c3, base.c4, base.c5, base.c6)
 
         return JointActuator(joint, "lower", gp, gn, prm(gp), prm(gn))
     if joint in UPPER_GROUPS:
         gp, gn = UPPER_GROUPS[joint]
-        tp = athlete.c1_overrides.get(gp, UPPER_T_ISO_PAIR[gp]) * scale
-        tn = athlete.c1_overrides.get(gn, UPPER_T_ISO_PAIR[gn]) * scale
+        tp = athlete.c1_torque(gp, UPPER_T_ISO_PAIR[gp]) * scale
+        tn = athlete.c1_torque(gn, UPPER_T_ISO_PAIR[gn]) * scale
         return JointActuator(joint, "upper", gp, gn, tp, tn)
     raise ValueError(f"unknown joint {joint!r}")

@@ -38,13 +38,24 @@ any segment; when a mass is overridden, the non-overridden segments are rescaled
 all segment masses still sum to the body mass.
 
 Per-side strength scale factors (Sec. 5.1.2: the measured athlete was asymmetric) and
-per-joint maximum-torque (C1) overrides also live on :class:`Athlete`.
+per-group maximum-torque (C1) overrides also live on :class:`AthleteBody`, the one shape of
+an athlete's body for the API's athlete record, job settings and the models.
+
+Bounds (refused with a message naming the field, at the API and here alike): stature and
+mass within the range the de Leva proportions are used for here, a body-mass index of an
+adult, measured segment values within a factor of the scaled table values (a value outside
+is almost surely a unit or typing error), strength multipliers and C1 torques of a human.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
-from typing import Literal
+import math
+from dataclasses import dataclass
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_serializer, model_validator
+
+from worker.sim.names import BILATERAL_SEGMENTS, C1_GROUPS, JOINTS, SEGMENTS
 
 # name: (length_mm, mass_pct, com_pct_from_proximal, r_sagittal_pct)  -- de Leva Table 4.
 # Checked against BMClab/BMC data/BSP_ZdeLeva.txt (mass, CM, r_sag) and Gurchiek's deleva.m
@@ -75,8 +86,27 @@ _DE_LEVA_FEMALE: dict[str, tuple[float, float, float, float]] = {
     "foot": (228.3, 1.29, 40.14, 29.9),
 }
 _STATURE_MM = {"male": 1741.0, "female": 1735.0}
-BILATERAL = ("upper_arm", "forearm", "hand", "thigh", "shank", "foot")
-SEGMENTS = tuple(_DE_LEVA_MALE)
+BILATERAL = BILATERAL_SEGMENTS
+assert tuple(_DE_LEVA_MALE) == tuple(_DE_LEVA_FEMALE) == SEGMENTS
+
+
+HEIGHT_M = (1.2, 2.3)  # m, open interval: the stature range scaled from the reference subjects
+MASS_KG = (30.0, 200.0)  # kg, open interval
+BMI = (14.0, 45.0)  # kg/m², an adult's body-mass index
+# measured / scaled table value: outside these factors a value is a unit or typing error
+LENGTH_FACTOR = (0.6, 1.5)
+MASS_FACTOR = (0.33, 3.0)
+INERTIA_FACTOR = (0.2, 5.0)
+FREE_MASS_FACTOR = (0.5, 1.5)  # rescaling of the segments not measured (see segments)
+STRENGTH_SCALE = (0.25, 2.5)  # multiplier of a joint's maximum torques, per side
+C1_NM = (10.0, 1500.0)  # N m, maximum isometric torque of one actuator group (Table 3.3)
+
+Sex = Literal["male", "female"]
+SegmentName = Literal[SEGMENTS]  # type: ignore[valid-type]
+JointName = Literal[JOINTS]  # type: ignore[valid-type]
+C1Group = Literal[C1_GROUPS]  # type: ignore[valid-type]
+StrengthScale = Annotated[float, Field(ge=STRENGTH_SCALE[0], le=STRENGTH_SCALE[1])]
+C1Torque = Annotated[float, Field(ge=C1_NM[0], le=C1_NM[1])]
 
 
 @dataclass(frozen=True)
@@ -90,82 +120,122 @@ class Segment:
     inertia: float
 
 
-@dataclass
-class SegmentOverride:
-    """Measured values that replace the scaled de Leva ones (any subset)."""
+class SegmentOverride(BaseModel):
+    """Measured values that replace the scaled de Leva ones (SI: m, kg, m from the proximal
+    joint, kg·m² about the COM); any subset. Checked against the scaled table values of the
+    athlete (factors LENGTH_FACTOR, MASS_FACTOR, INERTIA_FACTOR; COM inside the segment)."""
 
-    length: float | None = None
-    mass: float | None = None
-    com: float | None = None
-    inertia: float | None = None
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
+    length: float | None = Field(None, gt=0, lt=1.5, description="m")
+    mass: float | None = Field(None, gt=0, lt=60, description="kg")
+    com: float | None = Field(None, gt=0, lt=1.5, description="m from the proximal joint")
+    inertia: float | None = Field(None, gt=0, lt=5, description="kg·m² about the COM")
 
 
-@dataclass
-class Athlete:
-    """The athlete. Segment names: see SEGMENTS; bilateral segments are per side (one leg).
+class Strength(BaseModel):
+    """Per-side multipliers of the maximum joint torques (the measured athlete was
+    asymmetric, thesis Sec. 5.1.2; missing = 1) and per-group maximum isometric torques C1
+    (N·m, Table 3.3; upper-limb values are for the lumped pair of arms)."""
 
-    strength_left/right: per-joint multipliers of the maximum torques (keys "hip", "knee",
-    "ankle", "shoulder", "elbow", "wrist"; missing = 1). The upper limb is one lumped pair of
-    arms, so it uses the mean of the two sides.
-    c1_overrides: maximum isometric torque (C1, N m) per actuator group, keys like
-    "hip_ext", "hip_flex", "knee_ext", "knee_flex", "ankle_plantar", "ankle_dorsi",
-    "shoulder_flex", ... (upper-limb values are for the lumped PAIR of arms).
-    """
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
+    left: dict[JointName, StrengthScale] = Field(default_factory=dict, examples=[{"knee": 0.92}])
+    right: dict[JointName, StrengthScale] = Field(default_factory=dict)
+    c1: dict[C1Group, C1Torque] = Field(
+        default_factory=dict, description="N·m", examples=[{"hip_ext": 400.0}]
+    )
 
-    sex: Literal["male", "female"] = "male"
-    height_m: float = 1.80
-    mass_kg: float = 90.0
-    overrides: dict[str, SegmentOverride] = field(default_factory=dict)
-    strength_left: dict[str, float] = field(default_factory=dict)
-    strength_right: dict[str, float] = field(default_factory=dict)
-    c1_overrides: dict[str, float] = field(default_factory=dict)
 
-    def __post_init__(self) -> None:
-        if self.sex not in _STATURE_MM:
-            raise ValueError(f"sex must be 'male' or 'female', got {self.sex!r}")
-        if not (1.2 < self.height_m < 2.3) or not (30.0 < self.mass_kg < 200.0):
-            raise ValueError("height_m must be in (1.2, 2.3) and mass_kg in (30, 200)")
-        for name, ov in self.overrides.items():
-            if name not in SEGMENTS:
-                raise ValueError(f"unknown segment {name!r}; known: {', '.join(SEGMENTS)}")
-            if isinstance(ov, dict):
-                self.overrides[name] = SegmentOverride(**ov)
+class AthleteBody(BaseModel):
+    """The athlete as the models see them: sex, stature, mass, measured segments, strength.
+    Bilateral segments are per side (one leg)."""
 
-    @classmethod
-    def from_dict(cls, data: dict) -> Athlete:
-        known = {f.name for f in fields(cls)}
-        unknown = set(data) - known
-        if unknown:
-            raise ValueError(f"unknown athlete fields: {sorted(unknown)}")
-        data = dict(data)
-        data["overrides"] = {
-            k: SegmentOverride(**v) if isinstance(v, dict) else v
-            for k, v in data.get("overrides", {}).items()
-        }
-        return cls(**data)
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
+    sex: Sex = "male"
+    height_m: float = Field(1.80, gt=HEIGHT_M[0], lt=HEIGHT_M[1], description="m")
+    mass_kg: float = Field(90.0, gt=MASS_KG[0], lt=MASS_KG[1], description="kg")
+    segments: dict[SegmentName, SegmentOverride] = Field(
+        default_factory=dict,
+        description="measured overrides of de Leva segment values (e.g. from DXA), per segment",
+        examples=[{"thigh": {"length": 0.46, "mass": 11.2}}],
+    )
+    strength: Strength = Field(default_factory=Strength)
 
-    def strength(self, side: Literal["left", "right", "both"], joint: str) -> float:
+    @field_serializer("segments")
+    def _segments_set_fields(self, v: dict[str, SegmentOverride]) -> dict[str, dict]:
+        return {k: o.model_dump(exclude_none=True) for k, o in v.items()}
+
+    @model_validator(mode="after")
+    def _plausible(self) -> AthleteBody:
+        bmi = self.mass_kg / self.height_m**2
+        if not BMI[0] <= bmi <= BMI[1]:
+            raise ValueError(
+                f"mass_kg {self.mass_kg:g} at height_m {self.height_m:g} is a body-mass index "
+                f"of {bmi:.1f} kg/m²; expected {BMI[0]:g}-{BMI[1]:g}"
+            )
+        table = self.scaled_table()
+        for name, ov in self.segments.items():
+            ref = table[name]
+            _within(f"segments.{name}.length", ov.length, ref.length, LENGTH_FACTOR, "m")
+            _within(f"segments.{name}.mass", ov.mass, ref.mass, MASS_FACTOR, "kg")
+            _within(f"segments.{name}.inertia", ov.inertia, ref.inertia, INERTIA_FACTOR, "kg·m²")
+            length = ov.length if ov.length is not None else ref.length
+            if ov.com is not None and not 0.05 * length < ov.com < 0.95 * length:
+                raise ValueError(
+                    f"segments.{name}.com: {ov.com:g} m is not inside the segment "
+                    f"(length {length:.3f} m)"
+                )
+        k = self._free_mass_factor(table)
+        if not FREE_MASS_FACTOR[0] <= k <= FREE_MASS_FACTOR[1]:
+            raise ValueError(
+                f"segments: the measured masses leave the other segments {k:.2f} times their "
+                f"table mass (body mass {self.mass_kg:g} kg); expected "
+                f"{FREE_MASS_FACTOR[0]:g}-{FREE_MASS_FACTOR[1]:g}: check the masses and units"
+            )
+        return self
+
+    def strength_scale(self, side: Literal["left", "right", "both"], joint: str) -> float:
+        """Multiplier of `joint`'s maximum torques; "both" (the lumped arm pair): the mean."""
         if side == "both":
-            return 0.5 * (self.strength_left.get(joint, 1.0) + self.strength_right.get(joint, 1.0))
-        table = self.strength_left if side == "left" else self.strength_right
+            return 0.5 * (self.strength_scale("left", joint) + self.strength_scale("right", joint))
+        table = self.strength.left if side == "left" else self.strength.right
         return table.get(joint, 1.0)
 
-    def segments(self) -> dict[str, Segment]:
+    def c1_torque(self, group: str, default: float) -> float:
+        """C1 of an actuator group (N m): measured if given, else the table's `default`."""
+        return self.strength.c1.get(group, default)
+
+    def scaled_table(self) -> dict[str, Segment]:
+        """de Leva Table 4 scaled to this stature and mass, before any measured override."""
+        table = _DE_LEVA_MALE if self.sex == "male" else _DE_LEVA_FEMALE
+        k_len = self.height_m / (_STATURE_MM[self.sex] / 1000.0)
+        out = {}
+        for n, (len_mm, mass_pct, com_pct, rg_pct) in table.items():
+            length = len_mm / 1000.0 * k_len
+            mass = mass_pct / 100.0 * self.mass_kg
+            out[n] = Segment(
+                length, mass, com_pct / 100.0 * length, mass * (rg_pct / 100.0 * length) ** 2
+            )
+        return out
+
+    def _free_mass_factor(self, table: dict[str, Segment]) -> float:
+        """Factor on the table mass of the segments whose mass is not measured, so that all
+        segment masses still sum to the body mass."""
+        mult = {n: 2.0 if n in BILATERAL else 1.0 for n in table}
+        fixed = {n: o.mass for n, o in self.segments.items() if o.mass is not None}
+        fixed_total = sum(mult[n] * m for n, m in fixed.items())
+        free_total = sum(mult[n] * table[n].mass for n in table if n not in fixed)
+        return (self.mass_kg - fixed_total) / free_total if free_total > 0 else math.nan
+
+    def segment_parameters(self) -> dict[str, Segment]:
         """Scaled (and overridden) segment parameters for one side / the unilateral ones."""
         table = _DE_LEVA_MALE if self.sex == "male" else _DE_LEVA_FEMALE
         k_len = self.height_m / (_STATURE_MM[self.sex] / 1000.0)
         raw_mass = {n: v[1] / 100.0 * self.mass_kg for n, v in table.items()}
-        # keep the total equal to the body mass when some masses are measured
-        fixed = {n: o.mass for n, o in self.overrides.items() if o.mass is not None}
-        mult = {n: 2.0 if n in BILATERAL else 1.0 for n in table}
-        fixed_total = sum(mult[n] * m for n, m in fixed.items())
-        free_total = sum(mult[n] * raw_mass[n] for n in table if n not in fixed)
-        if fixed_total >= self.mass_kg:
-            raise ValueError("overridden segment masses exceed the body mass")
-        scale_free = (self.mass_kg - fixed_total) / free_total
+        fixed = {n: o.mass for n, o in self.segments.items() if o.mass is not None}
+        scale_free = self._free_mass_factor(self.scaled_table())
         out: dict[str, Segment] = {}
         for n, (len_mm, _, com_pct, rg_pct) in table.items():
-            ov = self.overrides.get(n, SegmentOverride())
+            ov = self.segments.get(n, SegmentOverride())
             length = ov.length if ov.length is not None else len_mm / 1000.0 * k_len
             mass = fixed[n] if n in fixed else raw_mass[n] * scale_free
             com = ov.com if ov.com is not None else com_pct / 100.0 * length
@@ -176,5 +246,13 @@ class Athlete:
         return out
 
     def total_segment_mass(self) -> float:
-        segs = self.segments()
+        segs = self.segment_parameters()
         return sum((2.0 if n in BILATERAL else 1.0) * s.mass for n, s in segs.items())
+
+
+def _within(name: str, value: float | None, ref: float, factor: tuple[float, float], unit: str):
+    if value is not None and not factor[0] * ref <= value <= factor[1] * ref:
+        raise ValueError(
+            f"{name}: {value:g} {unit} is outside {factor[0]:g}-{factor[1]:g} times the "
+            f"scaled table value {ref:.3g} {unit}"
+        )

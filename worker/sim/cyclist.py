@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from worker.sim.anthropometry import Athlete, Segment
+from worker.sim.anthropometry import AthleteBody, Segment
 
 SPINE_ANGLE = np.deg2rad(25.0)  # Sec. 3.3
 PEDAL_IN_FOOT = (0.50, -0.30)  # x L_foot, assumption (see docstring)
@@ -175,9 +175,9 @@ def foot_angle(phi_ref, hip, knee, ankle):
     return phi_ref + hip - knee + ankle
 
 
-def leg_length_to_pedal(athlete: Athlete) -> float:
+def leg_length_to_pedal(athlete: AthleteBody) -> float:
     """Hip-to-pedal-spindle distance with a straight knee and neutral ankle (m)."""
-    segs = athlete.segments()
+    segs = athlete.segment_parameters()
     lf = segs["foot"].length
     down_len = segs["thigh"].length + segs["shank"].length - PEDAL_IN_FOOT[1] * lf
     return float(np.hypot(down_len, PEDAL_IN_FOOT[0] * lf))
@@ -267,7 +267,7 @@ JOINT_RATE_BOUNDS = {
 }
 
 
-def add_legs(b, athlete: Athlete, hip_point, phi_ref, hip_offset: float, passive_scale):
+def add_legs(b, athlete: AthleteBody, hip_point, phi_ref, hip_offset: float, passive_scale):
     """Both legs (thigh, shank, foot) hanging from `hip_point`; hip angle coordinate measured
     from the reference angle `phi_ref` (trunk, or the vertical for the fixed-hip ergometer).
     `hip_offset` is added to the hip angle for the passive hip torque (Sec. 4.3.1).
@@ -276,7 +276,7 @@ def add_legs(b, athlete: Athlete, hip_point, phi_ref, hip_offset: float, passive
     from worker.sim.multibody import Joint
     from worker.sim.passive_torque import passive_leg
 
-    segs = athlete.segments()
+    segs = athlete.segment_parameters()
     legs = {}
     for side, tag in (("right", "r"), ("left", "l")):
         hip, knee, ankle = b.qi(f"hip_{tag}"), b.qi(f"knee_{tag}"), b.qi(f"ankle_{tag}")
@@ -292,12 +292,12 @@ def add_legs(b, athlete: Athlete, hip_point, phi_ref, hip_offset: float, passive
     return legs
 
 
-def add_arms(b, athlete: Athlete, grip, phi_hand):
+def add_arms(b, athlete: AthleteBody, grip, phi_hand):
     """Lumped arm pair from the fixed grip to the shoulder; returns ArmPoints."""
     from worker.sim.active_torque import joint_actuator
     from worker.sim.multibody import Joint
 
-    segs = athlete.segments()
+    segs = athlete.segment_parameters()
     arm = arm_chain_from_grip(grip, phi_hand, b.qi("wrist"), b.qi("elbow"), b.qi("shoulder"), segs)
     for body in arm_bodies(arm, segs):
         b.add_body(body)

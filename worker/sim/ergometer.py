@@ -24,7 +24,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from worker.sim.anthropometry import Athlete
+from worker.sim.anthropometry import AthleteBody
 from worker.sim.bicycle import Bicycle
 from worker.sim.cyclist import (
     JOINT_BOUNDS,
@@ -55,7 +55,7 @@ LEG_Q = ["hip_r", "knee_r", "ankle_r", "hip_l", "knee_l", "ankle_l"]
 ARM_Q = ["wrist", "elbow", "shoulder"]
 
 
-def default_hip_position(athlete: Athlete, bike: Bicycle) -> tuple[float, float]:
+def default_hip_position(athlete: AthleteBody, bike: Bicycle) -> tuple[float, float]:
     """Hip joint centre vs BB (assumption): on the line BB->saddle, at the distance that
     leaves the hip-to-pedal distance at bottom dead centre at 93 % of the straight-leg
     length (a typical 25-35° knee flexion at BDC)."""
@@ -112,18 +112,23 @@ def build_stateless(
     )
 
 
-def build_ergometer_fixed_hip(
-    athlete: Athlete | None = None, bike: Bicycle | None = None
-) -> MultibodyModel:
-    athlete = athlete or Athlete()
-    bike = bike or Bicycle()
-    q_names = ["crank", *LEG_Q]
-    p_names = ["hip_x", "hip_z", "crank_inertia", "crank_load", "passive_scale"]
+def _crank_on_ergometer(
+    q_names: list[str], p_names: list[str], bike: Bicycle
+) -> tuple[ModelBuilder, ca.SX, ca.DM, ca.SX, ca.SX]:
+    """The builder with the crank (its inertia the parameter crank_inertia) at the bottom
+    bracket, the frame fixed level at the origin; returns (builder, crank, BB, pedals)."""
     b = ModelBuilder(q_names, [], p_names)
     crank = b.qi("crank")
     bb = ca.DM([0.0, 0.0])
     pr, pl = crank_pedals(bb, 0.0, crank, bike.crank_length)
     b.add_body(Body("crank", 0.0, b.pi("crank_inertia"), ca.SX(bb), -crank))
+    return b, crank, bb, pr, pl
+
+
+def build_ergometer_fixed_hip(athlete: AthleteBody, bike: Bicycle) -> MultibodyModel:
+    q_names = ["crank", *LEG_Q]
+    p_names = ["hip_x", "hip_z", "crank_inertia", "crank_load", "passive_scale"]
+    b, crank, bb, pr, pl = _crank_on_ergometer(q_names, p_names, bike)
     hip = ca.vertcat(b.pi("hip_x"), b.pi("hip_z"))
     legs = add_legs(b, athlete, hip, 0.0, ERGOMETER_HIP_OFFSET, b.pi("passive_scale"))
     add_pedal_constraints(b, legs, bb, pr, pl)
@@ -157,16 +162,12 @@ FOOT_BOUNDS = (-np.pi, np.pi)  # rad, absolute foot angle (the joint limits bind
 FOOT_RATE_BOUNDS = (-30.0, 30.0)  # rad/s, idem
 
 
-def build_ergometer_minimal(
-    athlete: Athlete | None = None, bike: Bicycle | None = None
-) -> MultibodyModel:
+def build_ergometer_minimal(athlete: AthleteBody, bike: Bicycle) -> MultibodyModel:
     """The fixed-hip ergometer (same bodies, joints, parameters) in its 3 independent
     coordinates m = [crank, foot_r, foot_l] (absolute foot angles), worker.sim.reduced:
     hip, knee and ankle follow from the pedal position by two-link inverse kinematics."""
-    athlete = athlete or Athlete()
-    bike = bike or Bicycle()
     parent = build_ergometer_fixed_hip(athlete, bike)
-    segs = athlete.segments()
+    segs = athlete.segment_parameters()
 
     def q_of_m(m, p):
         pr, pl = crank_pedals(ca.DM([0.0, 0.0]), 0.0, m[0], bike.crank_length)
@@ -196,21 +197,13 @@ def build_ergometer_minimal(
     )
 
 
-def build_ergometer_free_hip(
-    athlete: Athlete | None = None, bike: Bicycle | None = None
-) -> MultibodyModel:
-    athlete = athlete or Athlete()
-    bike = bike or Bicycle()
+def build_ergometer_free_hip(athlete: AthleteBody, bike: Bicycle) -> MultibodyModel:
     q_names = ["crank", *ARM_Q, *LEG_Q]
     p_names = ["crank_inertia", "bar_x", "bar_z", "crank_load", "passive_scale"]
-    b = ModelBuilder(q_names, [], p_names)
-    crank = b.qi("crank")
-    bb = ca.DM([0.0, 0.0])
-    pr, pl = crank_pedals(bb, 0.0, crank, bike.crank_length)
-    b.add_body(Body("crank", 0.0, b.pi("crank_inertia"), ca.SX(bb), -crank))
+    b, crank, bb, pr, pl = _crank_on_ergometer(q_names, p_names, bike)
     grip = ca.vertcat(b.pi("bar_x"), b.pi("bar_z"))
     arm = add_arms(b, athlete, grip, bike.hand_angle)
-    tg = trunk_geometry(athlete.segments())
+    tg = trunk_geometry(athlete.segment_parameters())
     hip, trunk_com, xyph = trunk_from_shoulder(arm.shoulder, arm.phi_trunk, tg)
     b.add_body(Body("trunk", tg.mass, tg.inertia, trunk_com, arm.phi_trunk))
     legs = add_legs(b, athlete, hip, arm.phi_trunk, 0.0, b.pi("passive_scale"))
@@ -241,16 +234,12 @@ def build_ergometer_free_hip(
 FREE_MIN_Q = ["crank", *ARM_Q, "foot_r", "foot_l"]
 
 
-def build_ergometer_free_minimal(
-    athlete: Athlete | None = None, bike: Bicycle | None = None
-) -> MultibodyModel:
+def build_ergometer_free_minimal(athlete: AthleteBody, bike: Bicycle) -> MultibodyModel:
     """The free-hip ergometer in its 6 independent coordinates m = [crank, wrist, elbow,
     shoulder, foot_r, foot_l]: the arm chain from the grip places the trunk and the hips,
     the legs follow by two-link inverse kinematics (worker.sim.reduced)."""
-    athlete = athlete or Athlete()
-    bike = bike or Bicycle()
     parent = build_ergometer_free_hip(athlete, bike)
-    segs = athlete.segments()
+    segs = athlete.segment_parameters()
     tg = trunk_geometry(segs)
 
     def q_of_m(m, p):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from worker.sim.anthropometry import Athlete
+from worker.sim.anthropometry import AthleteBody
 from worker.sim.bicycle import Bicycle
 from worker.sim.ergometer import (
     build_ergometer_fixed_hip,
@@ -20,7 +20,7 @@ from worker.sim.track import (
     build_track_minimal,
 )
 
-_BUILDERS: dict[str, Callable[[Athlete | None, Bicycle | None], MultibodyModel]] = {
+_BUILDERS: dict[str, Callable[[AthleteBody, Bicycle], MultibodyModel]] = {
     "ergometer": build_ergometer_fixed_hip,
     "ergometer-minimal": build_ergometer_minimal,
     "ergometer-free": build_ergometer_free_hip,
@@ -34,8 +34,8 @@ MODEL_NAMES = tuple(_BUILDERS)
 
 
 def build_model(
-    name: str, athlete: Athlete | None = None, bike: Bicycle | None = None
+    name: str, athlete: AthleteBody | None = None, bike: Bicycle | None = None
 ) -> MultibodyModel:
     if name not in _BUILDERS:
         raise ValueError(f"unknown model {name!r}; choose from {', '.join(MODEL_NAMES)}")
-    return _BUILDERS[name](athlete, bike)
+    return _BUILDERS[name](athlete or AthleteBody(), bike or Bicycle())

@@ -136,6 +136,53 @@ class MultibodyModel:
         return p
 
 
+class FunctionMaker:
+    """ca.Function named `<tag>_<suffix>` on the model's symbols by input name."""
+
+    def __init__(self, tag: str, symbols: dict[str, ca.SX]) -> None:
+        self.tag, self.symbols = tag, symbols
+
+    def __call__(self, suffix: str, inputs: str, **outputs: ca.SX) -> ca.Function:
+        names = inputs.split()
+        return ca.Function(
+            f"{self.tag}_{suffix}",
+            [self.symbols[n] for n in names],
+            list(outputs.values()),
+            names,
+            list(outputs),
+        )
+
+
+@dataclass
+class EnergyTerms:
+    """Expressions of a model's energy, power, joint angles and torque capacities."""
+
+    T: ca.SX
+    V: ca.SX
+    p_joint: ca.SX
+    p_ext: ca.SX
+    de_dt: ca.SX  # dE/dt
+    theta: ca.SX
+    theta_dot: ca.SX
+    cap_pos: ca.SX
+    cap_neg: ca.SX
+
+
+def energy_functions(make: FunctionMaker, e: EnergyTerms) -> dict[str, ca.Function]:
+    """The functions every formulation of a model has alike: energy, power, the work-energy
+    audit's terms, joint angles and rates, torque capacities."""
+    return {
+        "energy": make("energy", "q qd p", T=e.T, V=e.V),
+        "power": make("power", "q qd tau s p", P_joint=e.p_joint, P_ext=e.p_ext),
+        "energy_audit": make(
+            "energy_audit", "q qd qdd tau s p", dEdt=e.de_dt, P_joint=e.p_joint, P_ext=e.p_ext
+        ),
+        "joint_angles": make("theta", "q p", theta=e.theta),
+        "joint_velocities": make("theta_dot", "q qd p", theta_dot=e.theta_dot),
+        "torque_capacity": make("capacity", "q qd p", cap_pos=e.cap_pos, cap_neg=e.cap_neg),
+    }
+
+
 class ModelBuilder:
     """Collects bodies, joints, constraints and forces, then derives the equations."""
 
@@ -296,31 +343,9 @@ class ModelBuilder:
             extra_ode=fn(
                 f"{name_id}_sdot", [q, qd, s, p], [s_dot], ["q", "qd", "s", "p"], ["sdot"]
             ),
-            energy=fn(f"{name_id}_energy", [q, qd, p], [T, V], ["q", "qd", "p"], ["T", "V"]),
-            power=fn(
-                f"{name_id}_power",
-                [q, qd, tau, s, p],
-                [p_joint, p_ext],
-                ["q", "qd", "tau", "s", "p"],
-                ["P_joint", "P_ext"],
-            ),
-            energy_audit=fn(
-                f"{name_id}_energy_audit",
-                [q, qd, qdd, tau, s, p],
-                [dEdt, p_joint, p_ext],
-                ["q", "qd", "qdd", "tau", "s", "p"],
-                ["dEdt", "P_joint", "P_ext"],
-            ),
-            joint_angles=fn(f"{name_id}_theta", [q, p], [theta], ["q", "p"], ["theta"]),
-            joint_velocities=fn(
-                f"{name_id}_theta_dot", [q, qd, p], [theta_dot], ["q", "qd", "p"], ["theta_dot"]
-            ),
-            torque_capacity=fn(
-                f"{name_id}_capacity",
-                [q, qd, p],
-                [cap_pos, cap_neg],
-                ["q", "qd", "p"],
-                ["cap_pos", "cap_neg"],
+            **energy_functions(
+                FunctionMaker(name_id, {"q": q, "qd": qd, "qdd": qdd, "tau": tau, "s": s, "p": p}),
+                EnergyTerms(T, V, p_joint, p_ext, dEdt, theta, theta_dot, cap_pos, cap_neg),
             ),
             derived=fn(f"{name_id}_derived", args7, dexpr, names7, dnames),
             points=fn(

@@ -30,7 +30,7 @@ from dataclasses import replace
 import casadi as ca
 import numpy as np
 
-from worker.sim.multibody import MultibodyModel
+from worker.sim.multibody import EnergyTerms, FunctionMaker, MultibodyModel, energy_functions
 
 RATE_LIMIT_SCALE = 10.0  # rad/s, scale of the joint-rate limit rows
 
@@ -139,31 +139,9 @@ def reduce_model(
             ["q", "qd", "s", "p"],
             ["sdot"],
         ),
-        energy=fn(f"{tag}_energy", [m, md, p], [T, V], ["q", "qd", "p"], ["T", "V"]),
-        power=fn(
-            f"{tag}_power",
-            [m, md, tau, s, p],
-            [p_joint, p_ext],
-            ["q", "qd", "tau", "s", "p"],
-            ["P_joint", "P_ext"],
-        ),
-        energy_audit=fn(
-            f"{tag}_energy_audit",
-            [m, md, mdd, tau, s, p],
-            [dEdt, p_joint, p_ext],
-            ["q", "qd", "qdd", "tau", "s", "p"],
-            ["dEdt", "P_joint", "P_ext"],
-        ),
-        joint_angles=fn(f"{tag}_theta", [m, p], [theta], ["q", "p"], ["theta"]),
-        joint_velocities=fn(
-            f"{tag}_theta_dot", [m, md, p], [theta_dot], ["q", "qd", "p"], ["theta_dot"]
-        ),
-        torque_capacity=fn(
-            f"{tag}_capacity",
-            [m, md, p],
-            [cap_pos, cap_neg],
-            ["q", "qd", "p"],
-            ["cap_pos", "cap_neg"],
+        **energy_functions(
+            FunctionMaker(tag, {"q": m, "qd": md, "qdd": mdd, "tau": tau, "s": s, "p": p}),
+            EnergyTerms(T, V, p_joint, p_ext, dEdt, theta, theta_dot, cap_pos, cap_neg),
         ),
         derived=fn(f"{tag}_derived", args7, [d_out[k] for k in d_names], names7, d_names),
         points=fn(f"{tag}_points", [m, p], [pts[k] for k in pt_names], ["q", "p"], pt_names),

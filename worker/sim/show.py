@@ -1,18 +1,22 @@
 """`model show`: parameter table and a stick figure of a model in its default pose.
 
-Athlete file (JSON, or YAML if the name ends in .yaml/.yml), all fields optional:
+AthleteBody file (JSON, or YAML if the name ends in .yaml/.yml), all fields optional:
 
     {
       "sex": "male",                 # "male" | "female" (de Leva table)
       "height_m": 1.83,
       "mass_kg": 92.0,
-      "overrides": {                  # measured segment values (SI), any subset per segment
+      "segments": {                   # measured segment values (SI), any subset per segment
         "thigh": {"length": 0.45, "mass": 11.2, "com": 0.19, "inertia": 0.21}
       },
-      "strength_left":  {"knee": 0.92},   # per-joint multipliers (hip, knee, ankle,
-      "strength_right": {"knee": 1.00},   #  shoulder, elbow, wrist); default 1
-      "c1_overrides": {"hip_ext": 400.0}  # max isometric torque per group (N m), Table 3.3
+      "strength": {
+        "left":  {"knee": 0.92},      # per-joint multipliers (hip, knee, ankle,
+        "right": {"knee": 1.00},      #  shoulder, elbow, wrist); default 1
+        "c1": {"hip_ext": 400.0}      # max isometric torque per group (N m), Table 3.3
+      }
     }
+
+The same shape as the API's athlete record (worker.sim.anthropometry.AthleteBody).
 
 Segment names: head, upper_trunk, mid_trunk, lower_trunk, upper_arm, forearm, hand, thigh,
 shank, foot (bilateral ones are per side). Upper-limb C1 values are for the lumped arm pair.
@@ -25,15 +29,15 @@ from pathlib import Path
 
 import numpy as np
 
-from worker.sim.anthropometry import BILATERAL, Athlete
+from worker.sim.anthropometry import BILATERAL, AthleteBody
 from worker.sim.bicycle import Bicycle
 from worker.sim.models import MODEL_NAMES, build_model
 from worker.sim.multibody import MultibodyModel
 
 
-def load_athlete(path: Path | None) -> Athlete:
+def load_athlete(path: Path | None) -> AthleteBody:
     if path is None:
-        return Athlete()
+        return AthleteBody()
     text = Path(path).read_text()
     if str(path).lower().endswith((".yaml", ".yml")):
         import yaml
@@ -43,10 +47,10 @@ def load_athlete(path: Path | None) -> Athlete:
         data = json.loads(text)
     if not isinstance(data, dict):
         raise ValueError(f"{path}: expected a mapping of athlete fields")
-    return Athlete.from_dict(data)
+    return AthleteBody.model_validate(data)
 
 
-def parameter_table(model: MultibodyModel, athlete: Athlete, bike: Bicycle) -> str:
+def parameter_table(model: MultibodyModel, athlete: AthleteBody, bike: Bicycle) -> str:
     lines = [
         f"model {model.name}: {model.n_q} coordinates, {model.n_c} constraints, "
         f"{model.n_dof} DOF ({model.description.get('section', '')})",
@@ -55,7 +59,7 @@ def parameter_table(model: MultibodyModel, athlete: Athlete, bike: Bicycle) -> s
         "",
         f"{'segment':<18}{'length m':>10}{'mass kg':>10}{'COM m':>9}{'I kg m2':>10}",
     ]
-    for n, s in athlete.segments().items():
+    for n, s in athlete.segment_parameters().items():
         side = " (each)" if n in BILATERAL else ""
         lines.append(
             f"{n + side:<18}{s.length:>10.4f}{s.mass:>10.3f}{s.com:>9.4f}{s.inertia:>10.4f}"

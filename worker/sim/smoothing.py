@@ -6,16 +6,29 @@ arithmetic, sqrt and tanh, which CasADi overloads through NumPy's ufunc protocol
 
 from __future__ import annotations
 
-import casadi as ca
 import numpy as np
 
 
+def _casadi(x) -> bool:
+    # by module, so that this file (and the parameter classes that import it) loads without
+    # CasADi in the API process; a CasADi symbol implies CasADi is already imported
+    return type(x).__module__.startswith("casadi")
+
+
 def _sqrt(x):
-    return ca.sqrt(x) if isinstance(x, ca.SX | ca.MX | ca.DM) else np.sqrt(x)
+    if _casadi(x):
+        import casadi as ca
+
+        return ca.sqrt(x)
+    return np.sqrt(x)
 
 
 def _tanh(x):
-    return ca.tanh(x) if isinstance(x, ca.SX | ca.MX | ca.DM) else np.tanh(x)
+    if _casadi(x):
+        import casadi as ca
+
+        return ca.tanh(x)
+    return np.tanh(x)
 
 
 def pos(x, eps: float):

@@ -34,24 +34,9 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from worker.sim.anthropometry import Athlete
+from worker.sim import cyclist as cy
+from worker.sim.anthropometry import AthleteBody
 from worker.sim.bicycle import Bicycle
-from worker.sim.cyclist import (
-    JOINT_BOUNDS,
-    JOINT_RATE_BOUNDS,
-    SPINE_ANGLE,
-    add_arms,
-    add_legs,
-    add_pedal_constraints,
-    arm_chain_from_grip,
-    crank_pedals,
-    foot_angle,
-    leg_ik,
-    pedal_outputs,
-    rot,
-    trunk_from_shoulder,
-    trunk_geometry,
-)
 from worker.sim.ergometer import (
     ARM_Q,
     DEFAULT_CRANK_ANGLE,
@@ -72,6 +57,7 @@ from worker.sim.tyre import (
     pacejka_fx,
     rolling_moment,
     slip_rate,
+    vertical_force,
 )
 
 # Table A.1 (frame z bounds widened below to -0.02 so the static tyre deflection of a heavy
@@ -88,20 +74,20 @@ TRACK_P = ["k_z", "c_z", "c_rr", "tyre_mu", "cda", "passive_scale"]
 assert CDA_DEFAULT > 0  # available for the option; default parameter value below is 0
 
 
-def _rider(b: ModelBuilder, athlete: Athlete, bike: Bicycle, origin, pitch, crank, passive):
+def _rider(b: ModelBuilder, athlete: AthleteBody, bike: Bicycle, origin, pitch, crank, passive):
     """Crank, arm pair, trunk and legs on a frame at `origin` (BB) with `pitch`."""
-    r = rot(pitch)
-    pr, pl = crank_pedals(origin, pitch, crank, bike.crank_length)
+    r = cy.rot(pitch)
+    pr, pl = cy.crank_pedals(origin, pitch, crank, bike.crank_length)
     b.add_body(Body("crank", 0.0, bike.crank_inertia, origin, pitch - crank))
     grip = origin + ca.mtimes(r, ca.DM(bike.handlebar))
-    arm = add_arms(b, athlete, grip, pitch + bike.hand_angle)
-    tg = trunk_geometry(athlete.segments())
-    hip, trunk_com, xyph = trunk_from_shoulder(arm.shoulder, arm.phi_trunk, tg)
+    arm = cy.add_arms(b, athlete, grip, pitch + bike.hand_angle)
+    tg = cy.trunk_geometry(athlete.segment_parameters())
+    hip, trunk_com, xyph = cy.trunk_from_shoulder(arm.shoulder, arm.phi_trunk, tg)
     b.add_body(Body("trunk", tg.mass, tg.inertia, trunk_com, arm.phi_trunk))
-    legs = add_legs(b, athlete, hip, arm.phi_trunk, 0.0, passive)
-    add_pedal_constraints(b, legs, origin, pr, pl)
+    legs = cy.add_legs(b, athlete, hip, arm.phi_trunk, 0.0, passive)
+    cy.add_pedal_constraints(b, legs, origin, pr, pl)
     b.placeholders()
-    b.derived_exprs.update(pedal_outputs(b, origin, pr, pl, crank, bike.crank_length))
+    b.derived_exprs.update(cy.pedal_outputs(b, origin, pr, pl, crank, bike.crank_length))
     hip_rel = ca.mtimes(r.T, hip - origin)  # in frame coordinates (Fig. 5.17)
     b.derived_exprs["hip_rel_bb"] = hip_rel
     b.derived_exprs["hip_rel_bb_velocity"] = b.velocity(hip_rel)
@@ -120,7 +106,7 @@ def _bounds(names):
             (a, c), (va, vc) = FRAME_BOUNDS[n]
         else:
             j = n.split("_")[0]
-            (a, c), vc = JOINT_BOUNDS[j], JOINT_RATE_BOUNDS[j]
+            (a, c), vc = cy.JOINT_BOUNDS[j], cy.JOINT_RATE_BOUNDS[j]
             va = -vc
         lo.append(a)
         hi.append(c)
@@ -129,16 +115,14 @@ def _bounds(names):
     return (np.array(v, dtype=float) for v in (lo, hi, vlo, vhi))
 
 
-def build_track(athlete: Athlete | None = None, bike: Bicycle | None = None) -> MultibodyModel:
-    athlete = athlete or Athlete()
-    bike = bike or Bicycle()
+def build_track(athlete: AthleteBody, bike: Bicycle) -> MultibodyModel:
     tp = bike.tyre
     q_names = ["x", "z", "pitch", "front_wheel", "crank", *ARM_Q, *LEG_Q]
     b = ModelBuilder(q_names, ["slip_rear", "slip_front"], TRACK_P)
     x, z, pitch = b.qi("x"), b.qi("z"), b.qi("pitch")
     crank, fw = b.qi("crank"), b.qi("front_wheel")
     origin = ca.vertcat(x, bike.bb_height + z)
-    r = rot(pitch)
+    r = cy.rot(pitch)
     frame_com = origin + ca.mtimes(r, ca.DM(bike.frame_com))
     b.add_body(Body("frame", bike.frame_mass, bike.frame_inertia, frame_com, pitch))
     pts = _rider(b, athlete, bike, origin, pitch, crank, b.pi("passive_scale"))
@@ -159,7 +143,7 @@ def build_track(athlete: Athlete | None = None, bike: Bicycle | None = None) -> 
         b.add_generalized_force(-c_z * rho_dot * ca.jacobian(rho, b.q).T)  # eq. 3.3 damper
         gap = r0 - hub[1]
         sigma = 0.5 * (1 + gap / ca.sqrt(gap**2 + tp.deflection_eps**2))  # dρ/d(gap)
-        fz = (k_z * rho + c_z * rho_dot) * sigma  # eq. 3.3, the vertical force on the hub
+        fz = vertical_force(rho, rho_dot, k_z, c_z) * sigma  # eq. 3.3, on the hub
         spin = -b.velocity(angle)  # Ω, forward rolling +
         vx = b.velocity(hub[0])
         slip = b.si(f"slip_{tag}")
@@ -203,9 +187,7 @@ def build_track(athlete: Athlete | None = None, bike: Bicycle | None = None) -> 
     return model
 
 
-def build_track_gate(athlete: Athlete | None = None, bike: Bicycle | None = None) -> MultibodyModel:
-    athlete = athlete or Athlete()
-    bike = bike or Bicycle()
+def build_track_gate(athlete: AthleteBody, bike: Bicycle) -> MultibodyModel:
     q_names = [*ARM_Q, *LEG_Q]
     b = ModelBuilder(q_names, [], ["crank_angle", "passive_scale"])
     origin = ca.DM([0.0, bike.bb_height])
@@ -244,25 +226,25 @@ FRAME_Q = ["x", "z", "pitch", "front_wheel", "crank"]
 FEET = ["foot_r", "foot_l"]
 
 
-def _rider_q(athlete: Athlete, bike: Bicycle, origin, pitch, crank, arm_m, feet_m):
+def _rider_q(athlete: AthleteBody, bike: Bicycle, origin, pitch, crank, arm_m, feet_m):
     """Joint coordinates of `_rider`'s arms and legs from the arm joints and the absolute foot
     angles (legs by two-link inverse kinematics, cyclist.leg_ik)."""
-    segs = athlete.segments()
-    pr, pl = crank_pedals(origin, pitch, crank, bike.crank_length)
-    grip = origin + ca.mtimes(rot(pitch), ca.DM(bike.handlebar))
-    arm = arm_chain_from_grip(grip, pitch + bike.hand_angle, *arm_m, segs)
-    hip, _, _ = trunk_from_shoulder(arm.shoulder, arm.phi_trunk, trunk_geometry(segs))
-    right = leg_ik(hip, arm.phi_trunk, pr, feet_m[0], segs)
-    left = leg_ik(hip, arm.phi_trunk, pl, feet_m[1], segs)
+    segs = athlete.segment_parameters()
+    pr, pl = cy.crank_pedals(origin, pitch, crank, bike.crank_length)
+    grip = origin + ca.mtimes(cy.rot(pitch), ca.DM(bike.handlebar))
+    arm = cy.arm_chain_from_grip(grip, pitch + bike.hand_angle, *arm_m, segs)
+    hip, _, _ = cy.trunk_from_shoulder(arm.shoulder, arm.phi_trunk, cy.trunk_geometry(segs))
+    right = cy.leg_ik(hip, arm.phi_trunk, pr, feet_m[0], segs)
+    left = cy.leg_ik(hip, arm.phi_trunk, pl, feet_m[1], segs)
     return [*arm_m, *right, *left]
 
 
 def _feet_of_q(bike: Bicycle, pitch, arm_legs):
     """Absolute foot angles from [wrist, elbow, shoulder, hip_r, ..., ankle_l] (inverse of
-    `_rider_q`'s inputs; arm_chain_from_grip's trunk angle)."""
+    `_rider_q`'s inputs; cy.arm_chain_from_grip's trunk angle)."""
     w, e, sh = arm_legs[0], arm_legs[1], arm_legs[2]
-    phi_trunk = pitch + bike.hand_angle - w - e - sh + SPINE_ANGLE
-    return [foot_angle(phi_trunk, *ca.vertsplit(arm_legs[i : i + 3])) for i in (3, 6)]
+    phi_trunk = pitch + bike.hand_angle - w - e - sh + cy.SPINE_ANGLE
+    return [cy.foot_angle(phi_trunk, *ca.vertsplit(arm_legs[i : i + 3])) for i in (3, 6)]
 
 
 def _minimal_bounds(names):
@@ -276,13 +258,9 @@ def _minimal_bounds(names):
     )
 
 
-def build_track_minimal(
-    athlete: Athlete | None = None, bike: Bicycle | None = None
-) -> MultibodyModel:
+def build_track_minimal(athlete: AthleteBody, bike: Bicycle) -> MultibodyModel:
     """The track model in its 10 independent coordinates [x, z, pitch, front_wheel, crank,
     wrist, elbow, shoulder, foot_r, foot_l] (worker.sim.reduced)."""
-    athlete = athlete or Athlete()
-    bike = bike or Bicycle()
     parent = build_track(athlete, bike)
     m_names = [*FRAME_Q, *ARM_Q, *FEET]
 
@@ -305,13 +283,9 @@ def build_track_minimal(
     )
 
 
-def build_track_gate_minimal(
-    athlete: Athlete | None = None, bike: Bicycle | None = None
-) -> MultibodyModel:
+def build_track_gate_minimal(athlete: AthleteBody, bike: Bicycle) -> MultibodyModel:
     """The gate-clamped model in its 5 independent coordinates [wrist, elbow, shoulder,
     foot_r, foot_l] (worker.sim.reduced)."""
-    athlete = athlete or Athlete()
-    bike = bike or Bicycle()
     parent = build_track_gate(athlete, bike)
     m_names = [*ARM_Q, *FEET]
     origin = ca.DM([0.0, bike.bb_height])

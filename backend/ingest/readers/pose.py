@@ -14,6 +14,7 @@ import pandas as pd
 
 from backend.ingest.errors import IngestError
 from backend.ingest.parsed import TIME, ParsedRecording, check_time, make_stream
+from backend.ingest.readers.table import parse_xml
 from backend.ingest.registry import Reader, register
 
 LANDMARKS = {
@@ -38,12 +39,7 @@ def _vec(root: ET.Element, tag: str) -> list[float] | None:
 
 
 def _read(data: bytes, file: str) -> ParsedRecording:
-    try:
-        root = ET.fromstring(data)
-    except ET.ParseError as exc:
-        raise IngestError(
-            file, f"malformed .pose XML: {exc}", expected="a complete Retul .pose export"
-        ) from exc
+    root = parse_xml(data, file, ".pose", "a complete Retul .pose export")
     frames = root.findall("stxyz")
     if len(frames) < 2:
         raise IngestError(file, f"{len(frames)} landmark frames", expected="at least 2")

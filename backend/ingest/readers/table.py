@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import re
+import xml.etree.ElementTree as ET
 
 import numpy as np
 import pandas as pd
@@ -21,6 +22,14 @@ def decode_text(data: bytes) -> str:
         return data.decode("utf-8")
     except UnicodeDecodeError:
         return data.decode("latin-1")
+
+
+def parse_xml(data: bytes, file: str, what: str, expected: str) -> ET.Element:
+    """The root element of an XML export; malformed XML is an IngestError."""
+    try:
+        return ET.fromstring(data)
+    except ET.ParseError as exc:
+        raise IngestError(file, f"malformed {what} XML: {exc}", expected=expected) from exc
 
 
 def first_line(head: bytes) -> str:

@@ -15,6 +15,7 @@ from backend.ingest.parsed import (
     make_stream,
     merge_duplicate_times,
 )
+from backend.ingest.readers.table import parse_xml
 from backend.ingest.registry import Reader, register
 from worker.sim.units import PER_MINUTE, RPM
 
@@ -35,12 +36,7 @@ def _find(el: ET.Element, name: str) -> str | None:
 
 
 def _read(data: bytes, file: str) -> ParsedRecording:
-    try:
-        root = ET.fromstring(data)
-    except ET.ParseError as exc:
-        raise IngestError(
-            file, f"malformed TCX XML: {exc}", expected="a complete TCX file"
-        ) from exc
+    root = parse_xml(data, file, "TCX", "a complete TCX file")
     rows, laps = [], []
     for lap in (e for e in root.iter() if _local(e.tag) == "Lap"):
         laps.append(

@@ -1,0 +1,43 @@
+"""An installed StartLab carries everything it serves: the pages, the migrations."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import zipfile
+
+import pytest
+
+from tests.conftest import REPO
+
+
+@pytest.mark.slow
+def test_the_wheel_holds_the_pages_and_the_migrations(tmp_path):
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "wheel",
+            "--no-deps",
+            "--no-build-isolation",
+            "-w",
+            tmp_path,
+            REPO,
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 0, r.stderr
+    (wheel,) = tmp_path.glob("startlab-*.whl")
+    names = set(zipfile.ZipFile(wheel).namelist())
+    expected = {
+        "frontend/__init__.py",
+        "frontend/index.html",
+        "frontend/static/app.js",
+        "frontend/static/style.css",
+        "migrations/env.py",
+        "migrations/versions/0004_job_athlete_shape.py",
+        "worker/problems/contract/problems.py",
+    }
+    assert expected <= names, expected - names
