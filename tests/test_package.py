@@ -14,21 +14,14 @@ from tests.conftest import REPO
 
 @pytest.mark.slow
 def test_the_wheel_holds_the_pages_and_the_migrations(tmp_path):
-    r = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "pip",
-            "wheel",
-            "--no-deps",
-            "--no-build-isolation",
-            "-w",
-            tmp_path,
-            REPO,
-        ],
-        capture_output=True,
-        text=True,
-    )
+    src = tmp_path / "src"  # a copy: building writes build/ and *.egg-info beside the sources
+    listed = ["git", "ls-files", "-co", "--exclude-standard"]
+    for name in subprocess.run(listed, cwd=REPO, capture_output=True, text=True).stdout.split():
+        if (REPO / name).is_file():
+            (src / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(REPO / name, src / name)
+    wheel_cmd = [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation"]
+    r = subprocess.run([*wheel_cmd, "-w", tmp_path, src], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     (wheel,) = tmp_path.glob("startlab-*.whl")
     names = set(zipfile.ZipFile(wheel).namelist())
