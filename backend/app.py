@@ -4,11 +4,8 @@ from __future__ import annotations
 
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
-from pathlib import Path
 
 from fastapi import FastAPI
-from fastapi.responses import FileResponse
-from fastapi.staticfiles import StaticFiles
 
 import frontend
 from backend import __version__
@@ -27,7 +24,6 @@ from backend.sync.router import router as sync
 from backend.taskqueue import make_celery
 from backend.trials.router import router as trials
 
-FRONTEND_DIR = Path(frontend.__file__).resolve().parent
 ROUTERS = (health, auth, team, athletes, trials, recordings, sync, compare, jobs, results)
 
 
@@ -51,14 +47,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.state.settings = settings
     app.state.celery = make_celery(settings)
-    errors.install(app)
+    errors.install(app, html=frontend.error_page)
     for router in ROUTERS:
         app.include_router(router)
 
-    app.mount("/static", StaticFiles(directory=FRONTEND_DIR / "static"), name="static")
-
-    @app.get("/", include_in_schema=False)
-    def index() -> FileResponse:
-        return FileResponse(FRONTEND_DIR / "index.html")
+    frontend.install(app)
 
     return app

@@ -1,1 +1,33 @@
-"""StartLab's browser pages: templates and static files, served by backend.app."""
+"""StartLab's browser pages: Jinja2 templates, htmx and a few plain ES modules, Plotly.js
+from the installed `plotly` package; served by backend.app (no Node, no CDN)."""
+
+from __future__ import annotations
+
+from fastapi import FastAPI, Request
+from fastapi.responses import RedirectResponse, Response
+from fastapi.staticfiles import StaticFiles
+
+
+def install(app: FastAPI) -> None:
+    """Mount the static files and the page routes on the application."""
+    from frontend.pages import athletes, jobs, login, results, trials
+    from frontend.session import LoginRequired
+    from frontend.web import STATIC_DIR, plotly_js
+
+    app.add_api_route("/static/vendor/plotly.min.js", plotly_js, include_in_schema=False)
+    app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
+    for module in (login, athletes, trials, jobs, results):
+        app.include_router(module.router)
+
+    @app.exception_handler(LoginRequired)
+    async def _login(request: Request, exc: LoginRequired) -> Response:
+        if request.headers.get("HX-Request"):
+            return Response(status_code=401, headers={"HX-Redirect": exc.next_url})
+        return RedirectResponse(exc.next_url, status_code=303)
+
+
+def error_page(request: Request, status: int, title: str, detail: str) -> Response:
+    """An error of a page route as a page (the REST API answers problem+json)."""
+    from frontend.web import render
+
+    return render(request, "error.html", status_code=status, title=title, detail=detail)

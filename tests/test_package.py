@@ -27,8 +27,10 @@ def test_the_wheel_holds_the_pages_and_the_migrations(tmp_path):
     names = set(zipfile.ZipFile(wheel).namelist())
     expected = {
         "frontend/__init__.py",
-        "frontend/index.html",
-        "frontend/static/app.js",
+        "frontend/templates/base.html",
+        "frontend/templates/partials/sync_panel.html",
+        "frontend/static/plots.js",
+        "frontend/static/vendor/htmx-2.0.11.min.js",
         "frontend/static/style.css",
         "migrations/env.py",
         "migrations/versions/0004_job_athlete_shape.py",

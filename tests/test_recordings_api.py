@@ -161,3 +161,30 @@ def test_mocap_stream_exports_as_trc_and_non_angle_stream_refuses_mot(client, co
     assert int(header[2].split("\t")[2]) == stream["n_samples"]  # NumFrames
     mot = client.get(f"/api/streams/{stream['id']}/data?format=mot", headers=coach.headers)
     assert mot.status_code == 422 and "angle" in mot.json()["detail"]
+
+
+def test_a_file_shared_by_two_trials_is_kept_once_and_each_trial_has_it(client, coach, deployment):
+    """A goniometer calibration file is recorded once per session and belongs to every trial
+    of it: the same bytes are a duplicate within a trial only. The raw file is stored once
+    and removed with the last recording that references it."""
+    from backend.ingest.synth import write_synthetic_trial
+
+    folder = deployment.data_dir / "shared-cal"
+    write_synthetic_trial(folder, seed=5, scenario="ergometer", duration_s=4.0)
+    raw = (folder / "goniometer_calibration.csv").read_bytes()
+    first, second = make_trial(client, coach), make_trial(client, coach)
+    a = upload(client, coach, first, "goniometer_calibration.csv", raw)
+    b = upload(client, coach, second, "goniometer_calibration.csv", raw)
+    assert a.status_code == 201 and b.status_code == 201, b.text
+    again = upload(client, coach, second, "copy.csv", raw)
+    assert again.status_code == 409 and "this trial" in again.json()["detail"]
+    before = stored_files(deployment)
+    assert (
+        client.delete(f"/api/recordings/{a.json()['id']}", headers=coach.headers).status_code == 204
+    )
+    kept = client.get(f"/api/recordings/{b.json()['id']}/raw", headers=coach.headers)
+    assert kept.status_code == 200 and kept.content == raw
+    assert (
+        client.delete(f"/api/recordings/{b.json()['id']}", headers=coach.headers).status_code == 204
+    )
+    assert len(stored_files(deployment)) < len(before)  # the raw file went with the last one

@@ -90,10 +90,10 @@ def test_up_serves_health_page_and_stops_cleanly_then_restarts(tmp_path):
     assert health["status"] == "ok", health
     assert health["database"]["ok"] and health["broker"]["ok"] and health["worker"]["ok"]
     assert health["mode"] == "embedded" and health["broker"]["embedded"]
-    page = httpx.get(url, timeout=10)
+    page = httpx.get(url, timeout=10, follow_redirects=True)  # the login page
     assert (
         page.status_code == 200
-        and "StartLab" in page.text
+        and "Coach login" in page.text
         and "text/html" in page.headers["content-type"]
     )
     token = httpx.post(
@@ -105,11 +105,12 @@ def test_up_serves_health_page_and_stops_cleanly_then_restarts(tmp_path):
     assert athletes["total"] == 1  # the demo athlete
     auth = {"Authorization": f"Bearer {token}"}
     trials = httpx.get(url + "api/trials", headers=auth, timeout=10).json()["items"]
-    assert len(trials) == 1
-    recs = httpx.get(
-        url + f"api/trials/{trials[0]['id']}/recordings", headers=auth, timeout=10
-    ).json()
-    assert len(recs) >= 5 and all(r["streams"] for r in recs)  # the synthetic device files
+    assert {t["kind"] for t in trials} == {"track_standing_start", "ergometer_seated"}
+    for trial in trials:  # the synthetic device files, synchronised
+        recs = httpx.get(url + f"api/trials/{trial['id']}/recordings", headers=auth, timeout=10)
+        assert len(recs.json()) >= 5 and all(r["streams"] for r in recs.json())
+        streams = httpx.get(url + f"api/trials/{trial['id']}/sync", headers=auth, timeout=10)
+        assert sum(s["clock_offset_s"] is not None for s in streams.json()) >= 4
 
     # A second `up` on the same data directory refuses instead of corrupting the first.
     second = subprocess.run(

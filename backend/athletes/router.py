@@ -21,10 +21,7 @@ router = APIRouter(prefix="/api/athletes", tags=["athletes"])
 
 @router.post("", response_model=AthleteOut, status_code=status.HTTP_201_CREATED)
 def create_athlete(body: AthleteIn, user: CurrentUser, db: DB) -> AthleteOut:
-    athlete = Athlete(team_id=user.team_id, **body.body())
-    db.add(athlete)
-    db.flush()
-    return service.out(athlete)
+    return service.out(service.create(db, user, body))
 
 
 @router.get("", response_model=Page[AthleteOut])
@@ -54,8 +51,7 @@ def update_athlete(athlete_id: int, body: AthletePatch, user: CurrentUser, db: D
         record = service.merged(athlete, body)
     except ValidationError as exc:
         raise invalid_request(exc, ["body"]) from None
-    for key, value in record.body().items():
-        setattr(athlete, key, value)
+    service.update(athlete, record)
     return service.out(athlete)
 
 

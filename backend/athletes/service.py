@@ -5,9 +5,10 @@ from __future__ import annotations
 from typing import Any
 
 from pydantic import ValidationError
+from sqlalchemy.orm import Session
 
 from backend.athletes.schemas import AthleteIn, AthleteOut, AthletePatch
-from backend.db.models import Athlete, Sex
+from backend.db.models import Athlete, Sex, User
 from worker.sim.anthropometry import AthleteBody
 
 BODY_FIELDS = tuple(AthleteBody.model_fields)
@@ -46,6 +47,18 @@ def problems(athlete: Athlete) -> list[str]:
 def merged(athlete: Athlete, patch: AthletePatch) -> AthleteIn:
     """The row with the patch applied, validated as a whole (ValidationError)."""
     return AthleteIn.model_validate({**row_fields(athlete), **patch.model_dump(exclude_unset=True)})
+
+
+def create(db: Session, user: User, record: AthleteIn) -> Athlete:
+    athlete = Athlete(team_id=user.team_id, **record.body())
+    db.add(athlete)
+    db.flush()
+    return athlete
+
+
+def update(athlete: Athlete, record: AthleteIn) -> None:
+    for key, value in record.body().items():
+        setattr(athlete, key, value)
 
 
 def out(athlete: Athlete) -> AthleteOut:

@@ -3,12 +3,9 @@ coaches (admins add coaches; nobody sees another team)."""
 
 from __future__ import annotations
 
-from datetime import timedelta
-
 from fastapi import APIRouter, HTTPException, status
 from sqlalchemy import select
 
-from backend.auth.passwords import verify_password
 from backend.auth.schemas import (
     ApiTokenCreated,
     ApiTokenIn,
@@ -19,6 +16,7 @@ from backend.auth.schemas import (
     TokenOut,
     UserOut,
 )
+from backend.auth.service import authenticate, start_session
 from backend.auth.tokens import issue_token
 from backend.auth.users import create_user
 from backend.db.models import ApiToken, Role, Team, TokenKind, User
@@ -31,16 +29,10 @@ team_router = APIRouter(prefix="/api/team", tags=["teams and coaches"])
 
 @router.post("/auth/login", response_model=TokenOut)
 def login(body: LoginIn, db: DB, settings: AppSettings) -> TokenOut:
-    user = db.scalar(select(User).where(User.email == body.email.strip().lower()))
-    if user is None or not user.is_active or not verify_password(user.password_hash, body.password):
+    user = authenticate(db, body.email, body.password)
+    if user is None:
         raise HTTPException(401, "Wrong email or password.", headers={"WWW-Authenticate": "Bearer"})
-    token, row = issue_token(
-        db,
-        user,
-        TokenKind.session,
-        settings.secret_key,
-        lifetime=timedelta(hours=settings.session_token_hours),
-    )
+    token, row = start_session(db, user, settings)
     return TokenOut(access_token=token, expires_at=row.expires_at)
 
 

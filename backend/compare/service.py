@@ -13,6 +13,7 @@ Measured (all from stored streams + their clock maps, raw data untouched):
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +27,7 @@ from backend.ingest.correlation import (
     asymmetry_index,
     compare_on_crank_angle,
     crank_bin_stats,
+    cycle_bins,
     range_of_motion,
     resample_on_crank_angle,
 )
@@ -196,6 +198,10 @@ LABELS = {
 }
 
 
+def _finite(values: Iterable[float]) -> list[float | None]:
+    return [None if not np.isfinite(v) else float(v) for v in values]
+
+
 def compare(
     measured: pd.DataFrame, simulated: pd.DataFrame, same_crank_angle: bool = False
 ) -> dict[str, Any]:
@@ -205,7 +211,7 @@ def compare(
     same_crank_angle: the simulation's crank angle is the trial's own (a fit of this trial,
     which starts wherever its data window starts): compare at equal crank angle. Otherwise
     (a simulated start) both are compared on the angle travelled from their first angle."""
-    rows, curves = [], {}
+    rows, curves, cycles = [], {}, {}
     sim_t, sim_angle = simulated["t"].to_numpy(), simulated["crank"].to_numpy()
     m_t, m_angle = measured["t"].to_numpy(), measured["crank_angle"].to_numpy()
     if not same_crank_angle:
@@ -229,6 +235,7 @@ def compare(
             "measured": (m_t, measured[signal].to_numpy(), m_angle),
             "simulated": (sim_t, simulated[col].to_numpy(), sim_angle),
         }
+        cycle = {}
         for name, (tt, val, ang) in series.items():
             # Resample on a 1-degree angle grid first: at high cadence a time sample can
             # skip a whole 5-degree bin.
@@ -236,9 +243,17 @@ def compare(
             b = crank_bin_stats([(grid, on_angle)])
             bins[name] = {
                 "bin_deg": np.degrees(b["bin_start_rad"]).round(3).tolist(),
-                "mean": [None if not np.isfinite(v) else float(v) for v in b["mean"]],
+                "mean": _finite(b["mean"]),
+            }
+            c = cycle_bins(grid, on_angle)
+            cycle[name] = {
+                "bin_deg": np.degrees(c["bin_start_rad"]).round(3).tolist(),
+                "mean": _finite(c["mean"]),
+                "sd": _finite(c["sd"]),
+                "revolutions": int(c["n_trials"].max()) if len(c) else 0,
             }
         curves[signal] = bins
+        cycles[signal] = cycle
     asym = {}
     if {"left_torque", "right_torque"} <= set(measured):
         asym["peak_torque"] = float(
@@ -256,6 +271,8 @@ def compare(
     return {
         "table": rows,
         "bins_5deg": curves,
+        # the crank cycle: mean ± SD over revolutions per 5-degree bin (Fig. 4.11)
+        "cycle_5deg": cycles,
         "asymmetry": asym,
         "bin_width_deg": math.degrees(math.radians(5.0)),
     }

@@ -189,7 +189,8 @@ class Recording(TeamOwned, Base):
     """One uploaded file, kept verbatim on disk; derived streams can always be rebuilt."""
 
     __tablename__ = "recording"
-    __table_args__ = (UniqueConstraint("team_id", "sha256", name="uq_recording_team_sha256"),)
+    # the same bytes twice in one trial is a duplicate; a file shared by trials is not
+    __table_args__ = (UniqueConstraint("trial_id", "sha256", name="uq_recording_trial_sha256"),)
     id: Mapped[int] = mapped_column(primary_key=True)
     trial_id: Mapped[int] = mapped_column(ForeignKey("trial.id", ondelete="CASCADE"), index=True)
     device_kind: Mapped[str] = mapped_column(String(64))

@@ -23,7 +23,7 @@ import httpx
 
 from backend.db.engine import session_scope
 from backend.db.migrate import upgrade
-from backend.embedded.demo import read_demo_credentials, seed_demo_if_empty
+from backend.embedded.demo import read_demo_credentials, seed_demo_if_empty, send_demo_jobs
 from backend.embedded.redis import redis_command, wait_until_ready
 from backend.settings import Settings
 from worker.proc import pid_alive as _pid_alive
@@ -183,13 +183,14 @@ class Supervisor:
         self.say(f"data directory: {s.data_dir}")
         upgrade(s.effective_database_url)
         with session_scope(s.effective_database_url) as db:
-            seed_demo_if_empty(db, s.data_dir, s.files_dir)
+            demo_jobs = seed_demo_if_empty(db, s)
         logs = s.run_dir / "logs"
         if s.uses_embedded_redis:
             redis = self.spawn(
                 "redis", redis_command(s.redis_socket, s.data_dir / "redis"), logs / "redis.log"
             )
             wait_until_ready(s.redis_socket, redis.proc)
+        send_demo_jobs(s, demo_jobs)  # the worker picks them up as it starts
         py = sys.executable
         self.spawn(
             "worker",

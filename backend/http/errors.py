@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 from fastapi import FastAPI, HTTPException, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse
+from fastapi.responses import JSONResponse, Response
 from pydantic import ValidationError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
@@ -62,21 +63,42 @@ def invalid_request(
     return problem_of(validation_errors(exc.errors(), prefix), title)
 
 
-def install(app: FastAPI) -> None:
+HtmlError = Callable[[Request, int, str, str], Response]
+TITLES = {401: "Unauthorized", 403: "Forbidden", 404: "Not Found", 409: "Conflict"}
+
+
+def _is_page(request: Request) -> bool:
+    """A browser page of the dashboard (the REST API, /docs and the static files answer
+    problem+json; an htmx request gets its partial-sized problem too)."""
+    path = request.url.path
+    api = path.startswith(("/api/", "/docs", "/redoc", "/openapi", "/static/"))
+    return not api and not request.headers.get("HX-Request")
+
+
+def install(app: FastAPI, html: HtmlError | None = None) -> None:
+    """problem+json for every error; `html` renders the errors of page routes as pages."""
+
+    def answer(request: Request, status: int, title: str, detail: str, headers=None, **extra):  # noqa: ANN001, ANN003, ANN202
+        if html is not None and _is_page(request):
+            return html(request, status, title, detail)
+        return problem(status, title, detail, headers, **extra)
+
     @app.exception_handler(ApiProblem)
-    async def _api_problem(_req: Request, exc: ApiProblem) -> JSONResponse:
-        return problem(exc.status_code, exc.title, str(exc.detail), exc.headers, **exc.extra)
+    async def _api_problem(request: Request, exc: ApiProblem) -> Response:
+        return answer(
+            request, exc.status_code, exc.title, str(exc.detail), exc.headers, **exc.extra
+        )
 
     @app.exception_handler(StarletteHTTPException)
-    async def _http(_req: Request, exc: StarletteHTTPException) -> JSONResponse:
-        title = {401: "Unauthorized", 403: "Forbidden", 404: "Not Found"}.get(
-            exc.status_code, "Error"
+    async def _http(request: Request, exc: StarletteHTTPException) -> Response:
+        title = TITLES.get(exc.status_code, "Error")
+        return answer(
+            request, exc.status_code, title, str(exc.detail), getattr(exc, "headers", None)
         )
-        return problem(exc.status_code, title, str(exc.detail), getattr(exc, "headers", None))
 
     @app.exception_handler(RequestValidationError)
-    async def _validation(_req: Request, exc: RequestValidationError) -> JSONResponse:
+    async def _validation(request: Request, exc: RequestValidationError) -> Response:
         body = exc.body if isinstance(exc.body, dict) else {}
         errors = validation_errors(exc.errors(), [], tag=body.get("kind"))
         p = problem_of(errors)
-        return problem(p.status_code, p.title, str(p.detail), None, **p.extra)
+        return answer(request, p.status_code, p.title, str(p.detail), None, **p.extra)

@@ -108,6 +108,16 @@ def crank_bin_stats(
     return out
 
 
+def cycle_bins(
+    angle_grid: np.ndarray, values: np.ndarray, bin_rad: float = BIN_RAD
+) -> pd.DataFrame:
+    """Fig. 4.11 over the crank cycle: each revolution of a signal resampled on total crank
+    angle is one "trial"; per bin of the revolution the mean, SD and count across them."""
+    rev = np.floor(np.asarray(angle_grid) / (2 * math.pi)).astype(int)
+    trials = [(angle_grid[rev == k], np.asarray(values)[rev == k]) for k in np.unique(rev)]
+    return crank_bin_stats(trials, bin_rad, wrap=True)
+
+
 def asymmetry_index(right: float | np.ndarray, left: float | np.ndarray) -> float | np.ndarray:
     """(R - L) / mean(R, L): 0 = symmetric, +0.06 = right 6 % above the bilateral mean."""
     right, left = np.asarray(right, float), np.asarray(left, float)

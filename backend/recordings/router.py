@@ -8,16 +8,12 @@ import pandas as pd
 from fastapi import APIRouter, File, Form, HTTPException, Query, Request, UploadFile, status
 from fastapi.responses import FileResponse, Response
 from sqlalchemy import select
-from sqlalchemy.exc import IntegrityError
 
 from backend.db.models import Recording, Stream, Trial
 from backend.http.deps import DB, AppSettings, CurrentUser, get_owned, scoped
 from backend.http.downloads import attachment, table_response
-from backend.http.errors import ApiProblem
-from backend.ingest import IngestError
+from backend.recordings import service
 from backend.recordings.schemas import RecordingOut, StreamOut
-from backend.recordings.service import Duplicate, import_recording
-from backend.storage import TooLarge, raw_path, remove_all, spool_upload, stream_dir
 
 router = APIRouter(prefix="/api", tags=["recordings and streams"])
 MULTIPART_OVERHEAD = 64 * 1024
@@ -52,48 +48,10 @@ def upload_recording(
     ] = None,
 ) -> RecordingOut:
     trial = get_owned(db, Trial, trial_id, user)
-    filename = file.filename or "upload"
-    limit = settings.upload_max_bytes
     declared = int(request.headers.get("content-length") or 0)
-    if declared > limit + MULTIPART_OVERHEAD:
-        raise ApiProblem(413, "Upload too large", f"{filename}: larger than {limit} bytes")
-    try:
-        upload = spool_upload(
-            file.file,
-            settings.files_dir,
-            limit,
-            filename,
-            file.content_type or "application/octet-stream",
-        )
-    except TooLarge as exc:
-        raise ApiProblem(413, "Upload too large", f"{filename}: {exc}") from exc
-    try:
-        rec = import_recording(
-            db,
-            user=user,
-            trial=trial,
-            upload=upload,
-            device_kind=device_kind or None,
-            files_dir=settings.files_dir,
-            max_bytes=limit,
-        )
-        out = _out(db, rec)
-        db.commit()
-    except Duplicate as dup:
-        raise ApiProblem(
-            409,
-            "Duplicate upload",
-            f"{filename} is identical (sha256) to recording {dup.existing.id} "
-            f"({dup.existing.original_filename}) already uploaded",
-            existing_recording_id=dup.existing.id,
-        ) from None
-    except IngestError as exc:
-        info = {k: v for k, v in exc.to_dict().items() if k != "detail"}
-        raise ApiProblem(422, "File not readable", str(exc), **info) from None
-    except IntegrityError:  # a concurrent upload of the same bytes won the race
-        db.rollback()
-        remove_all([raw_path(settings.files_dir, user.team_id, upload.sha256)])
-        raise ApiProblem(409, "Duplicate upload", f"{filename} was uploaded concurrently") from None
+    rec = service.upload(db, user, trial, file, declared, device_kind or None, settings)
+    out = _out(db, rec)
+    db.commit()
     return out
 
 
@@ -123,14 +81,7 @@ def download_raw(
 
 @router.delete("/recordings/{recording_id}", status_code=status.HTTP_204_NO_CONTENT)
 def delete_recording(recording_id: int, user: CurrentUser, db: DB, settings: AppSettings) -> None:
-    rec = get_owned(db, Recording, recording_id, user)
-    files = [
-        settings.files_dir / rec.storage_path,
-        stream_dir(settings.files_dir, user.team_id, rec.id),
-    ]
-    db.delete(rec)
-    db.commit()
-    remove_all(p for p in files if p.exists())
+    service.delete_recording(db, get_owned(db, Recording, recording_id, user), settings.files_dir)
 
 
 @router.get("/trials/{trial_id}/streams", response_model=list[StreamOut])

@@ -11,13 +11,25 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from fastapi import UploadFile
 from sqlalchemy import select
+from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from backend.db.models import Recording, Stream, Trial, User
+from backend.http.errors import ApiProblem
 from backend.ingest import IngestError, ParsedRecording, read_recording
 from backend.ingest.parsed import TIME
-from backend.storage import Spooled, raw_path, remove_all, safe_name, stream_dir
+from backend.settings import Settings
+from backend.storage import (
+    Spooled,
+    TooLarge,
+    raw_path,
+    remove_all,
+    safe_name,
+    spool_upload,
+    stream_dir,
+)
 
 
 @dataclass
@@ -82,15 +94,20 @@ def import_recording(
     written: list[Path] = []
     try:
         existing = db.scalar(
-            select(Recording).where(Recording.team_id == user.team_id, Recording.sha256 == sha256)
+            select(Recording).where(Recording.trial_id == trial.id, Recording.sha256 == sha256)
         )
         if existing is not None:
             raise Duplicate(existing)
         parsed = read_recording(spooled, upload.filename, device_kind, max_bytes=max_bytes)
+        # raw files are stored once per content: a calibration file shared by the trials of a
+        # session is one file referenced by each trial's recording
         raw = raw_path(files_dir, user.team_id, sha256)
-        raw.parent.mkdir(parents=True, exist_ok=True)
-        shutil.move(spooled, raw)
-        written.append(raw)
+        if raw.exists():
+            spooled.unlink(missing_ok=True)
+        else:
+            raw.parent.mkdir(parents=True, exist_ok=True)
+            shutil.move(spooled, raw)
+            written.append(raw)
         rec = Recording(
             team_id=user.team_id,
             trial_id=trial.id,
@@ -141,4 +158,77 @@ def import_recording(
         raise
 
 
-__all__ = ["Duplicate", "IngestError", "import_recording", "validation_report"]
+MULTIPART_OVERHEAD = 64 * 1024
+
+
+def raw_in_use(db: Session, team_id: int, sha256: str) -> bool:
+    """Whether a recording of the team still references the raw file of this content."""
+    q = select(Recording.id).where(Recording.team_id == team_id, Recording.sha256 == sha256)
+    return db.scalar(q.limit(1)) is not None
+
+
+def delete_recording(db: Session, rec: Recording, files_dir: Path) -> None:
+    """The recording, its streams and Parquet files, and its raw file if no other trial's
+    recording shares it. Commits."""
+    files = [stream_dir(files_dir, rec.team_id, rec.id)]
+    team_id, sha256, raw = rec.team_id, rec.sha256, files_dir / rec.storage_path
+    db.delete(rec)
+    db.flush()
+    if not raw_in_use(db, team_id, sha256):
+        files.append(raw)
+    db.commit()
+    remove_all(p for p in files if p.exists())
+
+
+def upload(
+    db: Session,
+    user: User,
+    trial: Trial,
+    file: UploadFile,
+    declared_bytes: int,
+    device_kind: str | None,
+    settings: Settings,
+) -> Recording:
+    """One uploaded file of a request, spooled to disk in chunks, imported and flushed (the
+    caller commits). A problem+json error names the file and what to fix: 413 too large,
+    409 the same bytes already uploaded, 422 not readable (file, column, row, expected)."""
+    filename = file.filename or "upload"
+    limit = settings.upload_max_bytes
+    if declared_bytes > limit + MULTIPART_OVERHEAD:
+        raise ApiProblem(413, "Upload too large", f"{filename}: larger than {limit} bytes")
+    content_type = file.content_type or "application/octet-stream"
+    try:
+        spooled = spool_upload(file.file, settings.files_dir, limit, filename, content_type)
+    except TooLarge as exc:
+        raise ApiProblem(413, "Upload too large", f"{filename}: {exc}") from exc
+    try:
+        rec = import_recording(
+            db,
+            user=user,
+            trial=trial,
+            upload=spooled,
+            device_kind=device_kind,
+            files_dir=settings.files_dir,
+            max_bytes=limit,
+        )
+        db.flush()
+        return rec
+    except Duplicate as dup:
+        raise ApiProblem(
+            409,
+            "Duplicate upload",
+            f"{filename} is identical (sha256) to recording {dup.existing.id} "
+            f"({dup.existing.original_filename}) already uploaded to this trial",
+            existing_recording_id=dup.existing.id,
+        ) from None
+    except IngestError as exc:
+        info = {k: v for k, v in exc.to_dict().items() if k != "detail"}
+        raise ApiProblem(422, "File not readable", str(exc), **info) from None
+    except IntegrityError:  # a concurrent upload of the same bytes won the race
+        db.rollback()
+        if not raw_in_use(db, user.team_id, spooled.sha256):
+            remove_all([raw_path(settings.files_dir, user.team_id, spooled.sha256)])
+        raise ApiProblem(409, "Duplicate upload", f"{filename} was uploaded concurrently") from None
+
+
+__all__ = ["Duplicate", "IngestError", "import_recording", "upload", "validation_report"]

@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-from datetime import UTC, datetime
-
 from fastapi import APIRouter, status
-from sqlalchemy.orm import Session
 
-from backend.db.models import Athlete, TrainingSession, Trial, TrialKind, User
-from backend.http.deps import DB, CurrentUser, get_owned, scoped
+from backend.db.models import TrainingSession, Trial, TrialKind
+from backend.http.deps import DB, CurrentUser, scoped
 from backend.http.items import item_routes
 from backend.http.pagination import Page, PageParams, paginate
+from backend.trials import service
 from backend.trials.schemas import (
     SessionIn,
     SessionOut,
@@ -25,17 +23,7 @@ router = APIRouter(prefix="/api", tags=["sessions and trials"])
 
 @router.post("/sessions", response_model=SessionOut, status_code=status.HTTP_201_CREATED)
 def create_session(body: SessionIn, user: CurrentUser, db: DB) -> TrainingSession:
-    get_owned(db, Athlete, body.athlete_id, user)
-    row = TrainingSession(
-        team_id=user.team_id,
-        athlete_id=body.athlete_id,
-        date=body.date or datetime.now(UTC),
-        location=body.location,
-        notes=body.notes,
-    )
-    db.add(row)
-    db.flush()
-    return row
+    return service.create_session(db, user, **body.model_dump())
 
 
 @router.get("/sessions", response_model=Page[SessionOut])
@@ -51,17 +39,9 @@ def list_sessions(
     return paginate(db, q, TrainingSession.date.desc(), page)
 
 
-def _trial(user: User, db: Session, body: TrialIn) -> Trial:
-    session = get_owned(db, TrainingSession, body.session_id, user)
-    row = Trial(team_id=user.team_id, athlete_id=session.athlete_id, **body.model_dump())
-    db.add(row)
-    db.flush()
-    return row
-
-
 @router.post("/trials", response_model=TrialOut, status_code=status.HTTP_201_CREATED)
 def create_trial(body: TrialIn, user: CurrentUser, db: DB) -> Trial:
-    return _trial(user, db, body)
+    return service.create_trial(db, user, **body.model_dump())
 
 
 @router.get("/trials", response_model=Page[TrialOut])

@@ -1,0 +1,510 @@
+"""A simulation's result: headline figures, the convergence report per mesh, the work–energy
+audit, plots in the thesis's visual language (simulation solid blue, measurement dashed red,
+gate release a black dashed line) vs time and vs total crank angle, the comparison with a
+trial laid out like thesis Tables 4.1/4.2/5.1 with 5° bin bands and left/right asymmetry;
+a sweep's table and its headline figure over the swept settings; CSV of every table."""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from fastapi import APIRouter, HTTPException, Request
+from fastapi.responses import JSONResponse, Response
+from sqlalchemy import select
+
+from backend.compare.service import compare, measured_signals
+from backend.db.models import Job, Result, Trial
+from backend.http.deps import DB, AppSettings, get_owned, scoped
+from backend.http.downloads import table_response
+from backend.results.service import result_folder, trajectory_frame
+from backend.sync.service import SyncError
+from frontend.pages.jobs import KIND_TITLES
+from frontend.plots import GATE, MEASUREMENT, SIMULATION, figure, trace, vertical_line
+from frontend.session import PageUser
+from frontend.units import REVOLUTIONS, SAME, UNITS
+from frontend.web import number, render
+from worker.problems.contract import SWEEP
+
+router = APIRouter(include_in_schema=False)
+DEG, RPM_U, KMH_U = UNITS["rad"], UNITS["rad/s"], UNITS["m/s"]
+
+# (column of the trajectory, title, unit of the column (SI), shown as)
+SIGNALS = [
+    ("frame_velocity", "Speed", KMH_U, "km/h"),
+    ("crank_dot", "Cadence", RPM_U, "rpm"),
+    ("crank_torque", "Crank torque", SAME, "N·m"),
+    ("crank_power", "Power", SAME, "W"),
+]
+# measured column of the trial for a simulated one (backend.compare.service.SIM_COLUMNS)
+MEASURED_OF = {
+    "frame_velocity": "frame_velocity",
+    "crank_dot": "cadence",
+    "crank_torque": "crank_torque",
+    "crank_power": "power",
+}
+JOINTS = ("hip", "knee", "ankle", "shoulder", "elbow", "wrist")
+LEFT = {"color": "#6f9fe0", "width": 1.5, "dash": "dot"}
+
+
+def headline(kind: str, s: dict[str, Any]) -> list[tuple[str, str]]:
+    """The figures a coach looks at first, in the units they read."""
+    out = []
+    if "distance" in s:
+        out.append(("Distance", f"{number(s['distance'])} m"))
+    if "final_speed" in s:
+        out.append(("Final speed", f"{number(KMH_U.show(s['final_speed']))} km/h"))
+    if "final_crank_angle" in s:
+        revs = REVOLUTIONS.show(s["final_crank_angle"])
+        out.append(
+            ("Final crank angle", f"{number(revs)} rev ({number(s['final_crank_angle'])} rad)")
+        )
+    if "initial_crank_angle_deg" in s:
+        out.append(("Initial crank angle", f"{number(s['initial_crank_angle_deg'])}°"))
+    if "peak_crank_torque" in s:
+        out.append(("Peak crank torque", f"{number(s['peak_crank_torque'])} N·m"))
+    if "final_cadence_rpm" in s:
+        out.append(("Final cadence", f"{number(s['final_cadence_rpm'])} rpm"))
+    if "crank_inertia" in s:
+        out.append(("Fitted crank inertia", f"{number(s['crank_inertia'])} kg·m²"))
+    if "R_min_tracked" in s:
+        out.append(("Lowest R of the tracked signals", number(s["R_min_tracked"])))
+    return out
+
+
+def _result(db: DB, job: Job) -> Result:
+    result = db.scalar(select(Result).where(Result.job_id == job.id))
+    if result is None:
+        raise HTTPException(404, f"simulation {job.id} has no result ({job.status.value})")
+    return result
+
+
+def _metadata(folder) -> dict[str, Any]:  # noqa: ANN001
+    path = folder / "problem.json"
+    return json.loads(path.read_text()) if path.is_file() else {}
+
+
+@router.get("/results/{job_id}")
+def result_page(
+    request: Request,
+    job_id: int,
+    user: PageUser,
+    db: DB,
+    settings: AppSettings,
+    trial_id: int | None = None,
+) -> Response:
+    job = get_owned(db, Job, job_id, user)
+    result = _result(db, job)
+    crumbs = [("Simulations", "/jobs"), (f"Simulation {job.id}", f"/jobs/{job.id}")]
+    if job.kind == SWEEP:
+        return _sweep_page(request, db, user, job, result, crumbs)
+    _, folder = result_folder(db, job_id, user, settings)
+    meta = _metadata(folder)
+    trials = list(db.scalars(scoped(Trial, user).order_by(Trial.id.desc())))
+    chosen = trial_id if trial_id is not None else job.trial_id
+    return render(
+        request,
+        "result.html",
+        job=job,
+        title=KIND_TITLES.get(job.kind, job.kind),
+        summary=result.summary,
+        headline=headline(job.kind, result.summary),
+        convergence=meta.get("convergence", {}),
+        audit=meta.get("audit", {}),
+        trials=trials,
+        trial_id=chosen,
+        crumbs=crumbs,
+    )
+
+
+def _sweep_page(request, db, user, job, result, crumbs) -> Response:  # noqa: ANN001
+    s = result.summary
+    return render(
+        request,
+        "sweep.html",
+        job=job,
+        rows=s.get("rows", []),
+        grid=list(s.get("grid", {})),
+        succeeded=s.get("succeeded"),
+        total=s.get("total"),
+        kind=job.settings.get("kind"),
+        crumbs=crumbs,
+    )
+
+
+def _onset(t: np.ndarray, travelled: np.ndarray) -> float:
+    moving = np.flatnonzero(travelled > 0.05)
+    return float(t[moving[0]]) if len(moving) else float(t[0])
+
+
+def _measured_overlay(db: DB, user, trial_id: int | None, settings, same_angle: bool):  # noqa: ANN001, ANN202
+    if trial_id is None:
+        return None
+    trial = get_owned(db, Trial, trial_id, user)
+    try:
+        m = measured_signals(db, trial, settings.files_dir)
+    except SyncError:
+        return None
+    angle = m["crank_angle"].to_numpy()
+    m = m.assign(travelled=angle if same_angle else angle - np.nanmin(angle))
+    return m
+
+
+def _within(measured: pd.DataFrame, travelled: np.ndarray) -> pd.DataFrame:
+    """The measured samples over the crank angle the simulation covers (plus a revolution)."""
+    lo, hi = float(np.nanmin(travelled)), float(np.nanmax(travelled)) + 2 * math.pi
+    keep = (measured["travelled"] >= lo - 2 * math.pi) & (measured["travelled"] <= hi)
+    return measured[keep.to_numpy()]
+
+
+def result_figures(
+    frame: pd.DataFrame, measured: pd.DataFrame | None, release_t: float | None, same_angle: bool
+) -> list[dict[str, Any]]:
+    """The result's figures; `measured` (the trial's signals, with `travelled`: the crank
+    angle comparable with the simulation's) overlaid dashed red."""
+    t = frame["t"].to_numpy()
+    crank = frame["crank"].to_numpy() if "crank" in frame else np.zeros_like(t)
+    travelled = crank if same_angle else crank - crank[0]
+    shapes = [vertical_line(release_t, GATE)] if release_t is not None else []
+    shift = 0.0
+    if measured is not None:  # line the measured motion onset up with the simulated one
+        measured = _within(measured, travelled)
+        shift = _onset(t, travelled) - _onset(
+            measured["t"].to_numpy(), measured["travelled"].to_numpy()
+        )
+    figs = []
+
+    def pair(title: str, y_label: str, sim: list[tuple], meas: list[tuple]) -> None:
+        tr_t = [trace(t, y, n, line, y_unit=u) for y, n, line, u in sim]
+        tr_a = [trace(travelled, y, n, line, REVOLUTIONS, u) for y, n, line, u in sim]
+        for mt, ma, y, n, u in meas:
+            tr_t.append(trace(mt, y, n, MEASUREMENT, y_unit=u))
+            tr_a.append(trace(ma, y, n, MEASUREMENT, REVOLUTIONS, u))
+        figs.append(figure(f"{title} vs time", "time (s)", y_label, tr_t, shapes))
+        figs.append(figure(f"{title} vs crank angle", "crank angle travelled (rev)", y_label, tr_a))
+
+    for col, title, unit, label in SIGNALS:
+        if col not in frame:
+            continue
+        meas = []
+        mcol = MEASURED_OF.get(col)
+        if measured is not None and mcol in measured:
+            meas.append(
+                (
+                    measured["t"].to_numpy() + shift,
+                    measured["travelled"].to_numpy(),
+                    measured[mcol].to_numpy(),
+                    "measured",
+                    unit,
+                )
+            )
+        pair(
+            title,
+            f"{title} ({label})",
+            [(frame[col].to_numpy(), "simulated", SIMULATION, unit)],
+            meas,
+        )
+    for j in JOINTS:
+        right = f"joint_angle_{j}_r" if f"joint_angle_{j}_r" in frame else f"joint_angle_{j}"
+        if right not in frame:
+            continue
+        sim = [
+            (
+                frame[right].to_numpy(),
+                "simulated right" if right.endswith("_r") else "simulated",
+                SIMULATION,
+                DEG,
+            )
+        ]
+        if f"joint_angle_{j}_l" in frame:
+            sim.append((frame[f"joint_angle_{j}_l"].to_numpy(), "simulated left", LEFT, DEG))
+        meas = []
+        mcol = f"right_{j}"
+        if measured is not None and mcol in measured:
+            meas.append(
+                (
+                    measured["t"].to_numpy() + shift,
+                    measured["travelled"].to_numpy(),
+                    measured[mcol].to_numpy(),
+                    "measured right",
+                    DEG,
+                )
+            )
+        pair(f"{j.capitalize()} angle", f"{j} angle (°)", sim, meas)
+    for j in JOINTS:
+        suffix = "_r" if f"active_torque_{j}_r" in frame else ""
+        if f"active_torque_{j}{suffix}" not in frame:
+            continue
+        sim = [
+            (frame[f"active_torque_{j}{suffix}"].to_numpy(), "active", SIMULATION, SAME),
+            (
+                frame[f"passive_torque_{j}{suffix}"].to_numpy(),
+                "passive",
+                {"color": "#2a9d8f", "width": 1.5},
+                SAME,
+            ),
+        ]
+        side = " (right)" if suffix else ""
+        pair(f"{j.capitalize()} torque{side}", "torque (N·m)", sim, [])
+    if {"hip_rel_bb_x", "hip_rel_bb_z"} <= set(frame):
+        figs.append(
+            figure(
+                "Hip path relative to the bottom bracket",
+                "forward (m)",
+                "up (m)",
+                [trace(frame["hip_rel_bb_x"], frame["hip_rel_bb_z"], "hip", SIMULATION)],
+            )
+        )
+    force_cols = [
+        c
+        for c in (
+            "pedal_force_propulsive_r",
+            "pedal_force_radial_r",
+            "pedal_force_propulsive_l",
+            "pedal_force_radial_l",
+        )
+        if c in frame
+    ]
+    if force_cols:
+        figs.append(
+            figure(
+                "Pedal forces",
+                "time (s)",
+                "force (N)",
+                [
+                    trace(
+                        t,
+                        frame[c],
+                        c.removeprefix("pedal_force_").replace("_", " "),
+                        SIMULATION if c.endswith("_r") else LEFT,
+                    )
+                    for c in force_cols
+                ],
+                shapes,
+            )
+        )
+    for cols, title, label in (
+        (("normal_force_rear", "normal_force_front"), "Wheel normal forces", "force (N)"),
+        (("slip_rear", "slip_front"), "Tyre slip", "slip (-)"),
+    ):
+        present = [c for c in cols if c in frame]
+        if present:
+            figs.append(
+                figure(
+                    title,
+                    "time (s)",
+                    label,
+                    [
+                        trace(
+                            t,
+                            frame[c],
+                            c.split("_")[-1],
+                            SIMULATION if c.endswith("rear") else LEFT,
+                        )
+                        for c in present
+                    ],
+                    shapes,
+                )
+            )
+    return figs
+
+
+def _release_time(meta: dict) -> float | None:
+    s = meta.get("settings", {})
+    return (
+        float(s["prelaunch"]) if meta.get("kind") == "standing-start" and "prelaunch" in s else None
+    )
+
+
+@router.get("/results/{job_id}/figures.json")
+def figures(
+    job_id: int, user: PageUser, db: DB, settings: AppSettings, trial_id: int | None = None
+) -> JSONResponse:
+    job = get_owned(db, Job, job_id, user)
+    _, folder = result_folder(db, job_id, user, settings)
+    frame = trajectory_frame(folder, None)
+    same = job.kind == "ergometer-tracking" and job.trial_id == trial_id
+    measured = _measured_overlay(db, user, trial_id, settings, same)
+    return JSONResponse(result_figures(frame, measured, _release_time(_metadata(folder)), same))
+
+
+def comparison_of(db: DB, user, job: Job, trial_id: int, settings) -> dict[str, Any]:  # noqa: ANN001
+    trial = get_owned(db, Trial, trial_id, user)
+    _, folder = result_folder(db, job.id, user, settings)
+    measured = measured_signals(db, trial, settings.files_dir)
+    same = job.kind == "ergometer-tracking" and job.trial_id == trial_id
+    return {
+        "same_crank_angle": same,
+        **compare(measured, trajectory_frame(folder, None), same_crank_angle=same),
+    }
+
+
+@router.get("/results/{job_id}/comparison")
+def comparison(
+    request: Request, job_id: int, user: PageUser, db: DB, settings: AppSettings, trial_id: int
+) -> Response:
+    job = get_owned(db, Job, job_id, user)
+    try:
+        comp = comparison_of(db, user, job, trial_id, settings)
+    except SyncError as exc:
+        return render(
+            request, "partials/comparison.html", error=str(exc), job=job, trial_id=trial_id
+        )
+    return render(
+        request, "partials/comparison.html", comp=comp, job=job, trial_id=trial_id, error=""
+    )
+
+
+@router.get("/results/{job_id}/comparison/figures.json")
+def comparison_figures(
+    job_id: int, user: PageUser, db: DB, settings: AppSettings, trial_id: int
+) -> JSONResponse:
+    """Per signal, the 5° bin mean ± SD over the revolutions of the crank cycle (Fig. 4.11):
+    simulation blue, measurement red."""
+    job = get_owned(db, Job, job_id, user)
+    try:
+        comp = comparison_of(db, user, job, trial_id, settings)
+    except SyncError as exc:
+        return JSONResponse({"message": str(exc)})
+    figs = []
+    labels = {r["signal"]: r["label"] for r in comp["table"]}
+    for signal, series in comp["cycle_5deg"].items():
+        unit = (
+            DEG
+            if signal.endswith(("hip", "knee", "ankle", "elbow", "wrist"))
+            else (RPM_U if signal == "cadence" else (KMH_U if signal == "frame_velocity" else SAME))
+        )
+        traces = []
+        for name, style, fill in (
+            ("simulated", SIMULATION, "rgba(31,78,156,0.15)"),
+            ("measured", MEASUREMENT, "rgba(192,57,43,0.15)"),
+        ):
+            b = series.get(name)
+            if not b:
+                continue
+            x = np.asarray(b["bin_deg"], float) + 2.5
+            mean = unit.show(np.asarray([np.nan if v is None else v for v in b["mean"]], float))
+            sd = unit.show(
+                np.asarray(
+                    [0.0 if v is None or not math.isfinite(v) else v for v in b["sd"]], float
+                )
+            )
+            band = {
+                "type": "scatter",
+                "mode": "lines",
+                "x": [*x.tolist(), *x[::-1].tolist()],
+                "y": [*(mean + sd).tolist(), *(mean - sd)[::-1].tolist()],
+                "fill": "toself",
+                "fillcolor": fill,
+                "line": {"width": 0},
+                "name": f"{name} ± SD",
+                "hoverinfo": "skip",
+            }
+            traces += [
+                band,
+                {
+                    "type": "scatter",
+                    "mode": "lines",
+                    "x": x.tolist(),
+                    "y": mean.tolist(),
+                    "name": f"{name} mean ({b['revolutions']} rev)",
+                    "line": style,
+                },
+            ]
+        y_label = (
+            f"{labels.get(signal, signal)} ({unit.label or '-'})"
+            if unit is not SAME
+            else labels.get(signal, signal)
+        )
+        figs.append(
+            figure(
+                f"{labels.get(signal, signal)} over the crank cycle",
+                "crank angle (°, 0 = right crank up)",
+                y_label,
+                traces,
+            )
+        )
+    return JSONResponse(figs)
+
+
+HEADLINE_OF_SWEEP = ("distance", "final_crank_angle", "objective")
+
+
+@router.get("/results/{job_id}/sweep.json")
+def sweep_figure(job_id: int, user: PageUser, db: DB) -> JSONResponse:
+    """The headline figure over the first swept setting, one line per value of the second."""
+    job = get_owned(db, Job, job_id, user)
+    rows = [r for r in _result(db, job).summary.get("rows", []) if r.get("status") == "succeeded"]
+    grid = list(job.settings.get("grid", {}))
+    if not rows or not grid:
+        return JSONResponse([])
+    y_key = next((k for k in HEADLINE_OF_SWEEP if k in rows[0]), None)
+    if y_key is None:
+        return JSONResponse([])
+    x_key, group_key = grid[0], (grid[1] if len(grid) > 1 else None)
+    groups: dict[str, list[dict]] = {}
+    for r in rows:
+        groups.setdefault("" if group_key is None else f"{group_key} = {r[group_key]}", []).append(
+            r
+        )
+    traces = []
+    for name, members in groups.items():
+        members.sort(key=lambda r: json.dumps(r[x_key]))
+        traces.append(
+            {
+                "type": "scatter",
+                "mode": "lines+markers",
+                "name": name or y_key,
+                "x": [
+                    json.dumps(r[x_key]) if isinstance(r[x_key], list) else r[x_key]
+                    for r in members
+                ],
+                "y": [r[y_key] for r in members],
+                "customdata": [f"/results/{r['job_id']}" for r in members],
+                "line": SIMULATION,
+            }
+        )
+    label = y_key.replace("_", " ") + {"distance": " (m)", "final_crank_angle": " (rad)"}.get(
+        y_key, ""
+    )
+    return JSONResponse([figure(f"{y_key.replace('_', ' ')} over {x_key}", x_key, label, traces)])
+
+
+def _csv(rows: list[dict], stem: str) -> Response:
+    return table_response(pd.DataFrame(rows), stem, "csv")
+
+
+@router.get("/results/{job_id}/tables/{name}.csv")
+def table_csv(
+    job_id: int,
+    name: str,
+    user: PageUser,
+    db: DB,
+    settings: AppSettings,
+    trial_id: int | None = None,
+) -> Response:
+    """Every table of the result page as CSV: convergence, comparison, sweep."""
+    job = get_owned(db, Job, job_id, user)
+    result = _result(db, job)
+    if name == "sweep" and job.kind == SWEEP:
+        return _csv(result.summary.get("rows", []), f"sweep-{job_id}")
+    if name == "convergence":
+        _, folder = result_folder(db, job_id, user, settings)
+        meshes = _metadata(folder).get("convergence", {}).get("meshes", [])
+        rows = [{**m, "n_intervals": json.dumps(m.get("n_intervals"))} for m in meshes]
+        return _csv(rows, f"job-{job_id}-convergence")
+    if name == "comparison" and trial_id is not None:
+        comp = comparison_of(db, user, job, trial_id, settings)
+        return _csv(comp["table"], f"job-{job_id}-comparison-trial-{trial_id}")
+    raise HTTPException(404, f"simulation {job_id} has no table {name!r}")
+
+
+@router.get("/results/{job_id}/trajectory.{fmt}")
+def trajectory(job_id: int, fmt: str, user: PageUser, db: DB, settings: AppSettings) -> Response:
+    if fmt not in ("csv", "parquet"):
+        raise HTTPException(404, "trajectories come as .csv or .parquet")
+    _, folder = result_folder(db, job_id, user, settings)
+    return table_response(trajectory_frame(folder, None), f"job-{job_id}-trajectory", fmt)

@@ -1,0 +1,225 @@
+"""The coach's dashboard in a real browser: the first look after `startlab up`, the whole
+story from a new athlete to a compared simulation (on a desktop and on a tablet), keyboard
+reach, and another team's coach refused every page of this one."""
+
+from __future__ import annotations
+
+import csv
+import io
+import re
+import time
+
+import pytest
+
+from tests.browser.conftest import (
+    DESKTOP,
+    TABLET,
+    Server,
+    Watched,
+    log_in,
+    open_page,
+    synthetic_trial_files,
+)
+
+
+def test_first_look_shows_the_demo_result_within_a_minute(server: Server, desktop: Watched):
+    """On an empty database `startlab up` seeds a synchronised demo trial and simulations of
+    it: a newcomer logs in and sees a result with plots and a comparison."""
+    log_in(desktop, server)
+    page = desktop.page
+    page.click("text=Simulations")
+    deadline = server.started + 60
+    while (
+        page.locator("a:has-text('ergometer-tracking')").count() == 0
+        or "succeeded"
+        not in page.locator("tr:has(a:has-text('ergometer-tracking')) .status").inner_text()
+    ):
+        assert time.monotonic() < deadline, "the demo tracking fit did not finish within a minute"
+        time.sleep(2)
+        page.reload()
+    page.click("tr:has(a:has-text('ergometer-tracking')) a >> nth=0")
+    page.click("#open-result")
+    page.wait_for_selector("#comparison-table tbody tr")
+    assert time.monotonic() - server.started < 60
+    rows = page.locator("#comparison-table tbody tr").all_inner_texts()
+    assert any(r.startswith("Crank Torque") for r in rows)
+    desktop.draw_all_plots()
+    desktop.shot("demo-result")
+
+
+def _walk(w: Watched, server: Server, tmp_path, seed: int) -> None:  # noqa: ANN001
+    page = w.page
+    log_in(w, server)
+    # a new athlete: the settings contract's refusal next to the field, then saved
+    page.click("text=New athlete")
+    page.fill("#name", f"Rider {seed}")
+    page.select_option("#sex", "female")
+    page.fill("#height_m", "1.1")
+    page.fill("#mass_kg", "60")
+    page.click("button:text('Save')")
+    assert "height_m" in page.url or page.locator(".field.invalid #height_m").count() == 1
+    assert "greater than 1.2" in page.locator(".field.invalid .message").first.inner_text()
+    page.fill("#height_m", "1.70")
+    page.click("button:text('Save')")
+    page.wait_for_url(re.compile(r"/athletes/\d+$"))
+    page.fill("input[name=location]", "Lab 2")
+    page.click("button:text('New session')")
+    page.wait_for_url(re.compile(r"/sessions/\d+$"))
+    page.select_option("select[name=kind]", "ergometer_seated")
+    page.fill("input[name=label]", "sprint")
+    page.click("button:text('New trial')")
+    page.wait_for_url(re.compile(r"/trials/\d+$"))
+    trial_url = page.url
+    # upload a multi-device trial at once: one row per file with what was read
+    files = synthetic_trial_files(tmp_path, seed)
+    page.set_input_files("#file-input", [str(f) for f in files])
+    page.wait_for_function(
+        f"document.querySelectorAll('#recordings tbody tr').length == {len(files)}"
+    )
+    rows = page.locator("#recordings tbody tr")
+    for i, f in enumerate(files):
+        assert f.name in rows.nth(i).inner_text()
+    assert page.locator("#recordings tr.failed").count() == 0
+    w.shot("uploaded")
+    # sync: the offsets appear, every stream on one clock
+    page.click("#sync-button")
+    page.wait_for_selector("#sync-table td.offset:not(:text('—'))")
+    offsets = page.locator("#sync-table tbody tr td.offset").all_inner_texts()
+    assert sum(o != "—" for o in offsets) >= 4
+    page.wait_for_selector("#sync-panel .plot")
+    w.shot("synchronised")
+    # a small tracking fit and a small predictive sprint, each watched to 100 %
+    for kind in ("ergometer-tracking", "ergometer-predictive"):
+        page.goto(trial_url)
+        page.click("text=Simulate")
+        page.click(f".tabs a[href*='kind={kind}']")
+        page.fill("#duration", "1")
+        page.click("summary:text('Advanced')")
+        page.fill("#solver-mesh", "15")
+        page.fill("#solver-max_meshes", "2")
+        page.uncheck("#solver-jit")
+        page.click("button:text('Run')")
+        page.wait_for_url(re.compile(r"/jobs/\d+$"))
+        page.wait_for_selector("#open-result", timeout=180_000)
+        assert page.locator(".progress").get_attribute("aria-valuenow") in ("100", "100.0")
+        assert page.locator("#status").inner_text() == "succeeded"
+    # the tracking fit's result: the comparison table's numbers, every plot drawn
+    page.goto(server.url + "/jobs")
+    page.click("tr:has(a:has-text('ergometer-tracking')) a >> nth=0")
+    page.click("#open-result")
+    page.wait_for_selector("#comparison-table tbody tr")
+    values = {}
+    for row in page.locator("#comparison-table tbody tr").all():
+        label, r = row.locator("th").inner_text(), row.locator("td").first.inner_text()
+        values[label] = float(r)
+    assert values["Crank Torque"] > 0.9 and -1 <= min(values.values()) <= 1
+    w.draw_all_plots()
+    assert page.locator("#result-plots .plot").count() >= 10
+    w.shot("result")
+    # export a table as CSV
+    with page.expect_download() as dl:
+        page.click("#comparison a:text('CSV')")
+    table = list(csv.DictReader(io.StringIO(dl.value.path().read_text())))
+    assert {"label", "R"} <= set(table[0]) and len(table) == len(values)
+    page.click("header button:text('Log out')")
+    page.wait_for_url("**/login")
+    page.goto(server.url + "/athletes")
+    assert "/login" in page.url  # the session is gone
+
+
+def test_the_coach_walk_on_a_desktop(server: Server, desktop: Watched, tmp_path):
+    _walk(desktop, server, tmp_path, seed=101)
+
+
+def test_the_coach_walk_on_a_tablet(server: Server, browser, tmp_path):  # noqa: ANN001
+    w = open_page(browser, "tablet", TABLET)
+    try:
+        _walk(w, server, tmp_path, seed=202)
+        assert w.page.evaluate("document.documentElement.scrollWidth") <= TABLET["width"]
+    finally:
+        w.shot("last")
+        w.page.context.close()
+    assert w.problems == [], w.problems
+
+
+FOCUSABLE = (
+    "a[href], button, input:not([type=hidden]):not([hidden]), select, textarea, [tabindex='0']"
+)
+
+
+@pytest.mark.parametrize("path", ["/athletes/new", "/jobs/new?kind=standing-start", "/trials/1"])
+def test_every_control_is_reachable_by_keyboard(server: Server, desktop: Watched, path: str):
+    log_in(desktop, server)
+    page = desktop.page
+    page.goto(server.url + path)
+    page.evaluate("document.querySelectorAll('details').forEach(d => d.open = true)")
+    controls = page.evaluate(
+        f"""() => {{
+          const all = [...document.querySelectorAll("{FOCUSABLE}")]
+            .filter(e => e.offsetParent !== null);
+          all.forEach((e, i) => e.dataset.kbi = i);
+          return all.length;
+        }}"""
+    )
+    reached: set = set()
+    for _ in range(10 * controls):  # plots add their own focusable tool buttons
+        page.keyboard.press("Tab")
+        reached.add(page.evaluate("document.activeElement.dataset.kbi"))
+        if len(reached - {None}) == controls:
+            break
+    reached.discard(None)
+    unreachable = "e => e.offsetParent !== null && e.tabIndex < 0"
+    missing = page.evaluate(
+        f'[...document.querySelectorAll("{FOCUSABLE}")].filter({unreachable}).length'
+    )
+    never = page.evaluate(
+        """(reached) => [...document.querySelectorAll("[data-kbi]")]
+              .filter(e => !reached.includes(e.dataset.kbi)).map(e => e.outerHTML.slice(0, 120))""",
+        sorted(reached),
+    )
+    assert missing == 0 and never == [], never
+
+
+def test_another_teams_coach_gets_404_on_every_page(server: Server, browser):  # noqa: ANN001
+    server.cli(
+        "user",
+        "create",
+        "--email",
+        "rival@other.team",
+        "--team",
+        "Rival Team",
+        STARTLAB_PASSWORD="rival-password-1",
+    )
+    w = open_page(browser, "rival", DESKTOP)
+    w.allowed.add("/")  # every refusal here is expected
+    try:
+        log_in(w, server, "rival@other.team", "rival-password-1")
+        urls = [
+            "/athletes/1",
+            "/athletes/1/edit",
+            "/sessions/1",
+            "/trials/1",
+            "/trials/1/figures/sync.json",
+            "/trials/1/figures/signals.json",
+            "/jobs/1",
+            "/jobs/1/events",
+            "/results/1",
+            "/results/1/figures.json",
+            "/results/1/comparison?trial_id=2",
+            "/results/1/comparison/figures.json?trial_id=2",
+            "/results/1/tables/convergence.csv",
+            "/results/1/trajectory.csv",
+        ]
+        for url in urls:
+            r = w.page.request.get(server.url + url)
+            assert r.status == 404, (url, r.status)
+        for url, form in [
+            ("/athletes/1", {"name": "x"}),
+            ("/jobs/1/cancel", {}),
+            ("/trials/1/sync", {}),
+        ]:
+            csrf = w.page.locator("meta[name=csrf-token]").get_attribute("content")
+            r = w.page.request.post(server.url + url, form={**form, "csrf": csrf})
+            assert r.status == 404, (url, r.status)
+    finally:
+        w.page.context.close()
