@@ -3,6 +3,8 @@
 files/raw/<team>/<sha256>                     the upload, byte for byte
 files/streams/<team>/<recording>/<name>.parquet  parsed channels, device clock
 files/results/<team>/<job>/                   solver results (Parquet + JSON)
+files/derived/<team>/<name>-<key>.parquet     derived data, keyed by what it was made from
+                                              (safe to delete: it is made again)
 files/tmp/                                    uploads in flight (removed on any outcome)
 """
 
@@ -12,10 +14,12 @@ import hashlib
 import os
 import re
 import tempfile
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import BinaryIO
+
+import pandas as pd
 
 CHUNK = 1 << 20
 
@@ -41,6 +45,52 @@ def stream_dir(files_dir: Path, team_id: int, recording_id: int) -> Path:
 
 def result_dir(files_dir: Path, team_id: int, job_id: int) -> Path:
     return files_dir / "results" / str(team_id) / str(job_id)
+
+
+def _derived(
+    files_dir: Path,
+    team_id: int,
+    name: str,
+    key: str,
+    suffix: str,
+    read,
+    write,
+    make,  # noqa: ANN001
+):  # noqa: ANN202
+    folder = files_dir / "derived" / str(team_id)
+    path = folder / f"{name}-{hashlib.sha256(key.encode()).hexdigest()[:16]}{suffix}"
+    if path.is_file():
+        return read(path)
+    value = make()
+    folder.mkdir(parents=True, exist_ok=True)
+    for old in folder.glob(f"{name}-*{suffix}"):
+        old.unlink(missing_ok=True)
+    tmp = path.with_suffix(".tmp")
+    write(value, tmp)
+    tmp.replace(path)  # atomic: a concurrent reader sees the old file or the whole new one
+    return value
+
+
+def derived_frame(
+    files_dir: Path, team_id: int, name: str, key: str, make: Callable[[], pd.DataFrame]
+) -> pd.DataFrame:
+    """A table derived from stored data, made once per `key` (what it was made from, e.g. a
+    trial's streams and their clocks) and kept as Parquet; the earlier versions of `name`
+    are dropped when a new key is made."""
+
+    def write(frame: pd.DataFrame, path: Path) -> None:
+        frame.to_parquet(path, index=False)
+
+    return _derived(files_dir, team_id, name, key, ".parquet", pd.read_parquet, write, make)
+
+
+def derived_bytes(
+    files_dir: Path, team_id: int, name: str, key: str, make: Callable[[], bytes]
+) -> bytes:
+    """As derived_frame, for a document (e.g. the JSON of a page's figures)."""
+    return _derived(
+        files_dir, team_id, name, key, ".bin", Path.read_bytes, lambda b, p: p.write_bytes(b), make
+    )
 
 
 @dataclass(frozen=True)

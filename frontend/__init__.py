@@ -1,5 +1,5 @@
-"""StartLab's browser pages: Jinja2 templates, htmx and a few plain ES modules, Plotly.js
-from the installed `plotly` package; served by backend.app (no Node, no CDN)."""
+"""StartLab's browser pages: Jinja2 templates, htmx and a few plain ES modules, Plotly.js's
+basic bundle (static/vendor); served by backend.app (no Node, no CDN)."""
 
 from __future__ import annotations
 
@@ -12,9 +12,9 @@ def install(app: FastAPI) -> None:
     """Mount the static files and the page routes on the application."""
     from frontend.pages import athletes, jobs, login, results, trials
     from frontend.session import LoginRequired
-    from frontend.web import STATIC_DIR, plotly_js
+    from frontend.web import PLOTLY_URL, STATIC_DIR, plotly_js
 
-    app.add_api_route("/static/vendor/plotly.min.js", plotly_js, include_in_schema=False)
+    app.add_api_route(PLOTLY_URL, plotly_js, include_in_schema=False)
     app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
     for module in (login, athletes, trials, jobs, results):
         app.include_router(module.router)

@@ -5,47 +5,52 @@ leave the server; the raw data stays downloadable."""
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from fastapi.responses import Response
 
+from backend.storage import derived_bytes
 from frontend.units import DisplayUnit
 
 SIMULATION = {"color": "#1f4e9c", "width": 2}
 MEASUREMENT = {"color": "#c0392b", "width": 2, "dash": "dash"}
 GATE = {"color": "black", "width": 1.5, "dash": "dash"}
 MAX_POINTS = 2000  # per trace: a plot's width in pixels, twice over
+FIGURES_VERSION = 1  # bump when a figure changes: the cached figures are made again
 
 
 def downsample(x: np.ndarray, y: np.ndarray, n: int = MAX_POINTS) -> tuple[np.ndarray, np.ndarray]:
-    """At most ~n points: the first, min, max and last sample of each of n/4 buckets of x, in
-    x order (an M4 reduction), so a plot of the result draws the same envelope."""
+    """At most ~n points: the first, min, max and last sample of each of n/4 equal buckets,
+    in x order (an M4 reduction), so a plot of the result draws the same envelope."""
     x, y = np.asarray(x, float), np.asarray(y, float)
     if len(x) <= n:
         return x, y
     buckets = max(1, n // 4)
-    edges = np.linspace(0, len(x), buckets + 1).astype(int)
-    keep = []
-    for a, b in zip(edges[:-1], edges[1:], strict=True):
-        if b <= a:
-            continue
-        seg = y[a:b]
-        finite = np.isfinite(seg)
-        idx = {a, b - 1}
-        if finite.any():
-            idx |= {
-                a + int(np.nanargmin(np.where(finite, seg, np.nan))),
-                a + int(np.nanargmax(np.where(finite, seg, np.nan))),
-            }
-        keep.extend(sorted(idx))
-    keep_arr = np.asarray(keep)
-    return x[keep_arr], y[keep_arr]
+    size = math.ceil(len(x) / buckets)
+    grid = np.pad(y, (0, buckets * size - len(y)), constant_values=np.nan).reshape(buckets, size)
+    missing = np.isnan(grid)
+    start = np.arange(buckets) * size
+    lowest = start + np.where(missing, np.inf, grid).argmin(axis=1)
+    highest = start + np.where(missing, -np.inf, grid).argmax(axis=1)
+    idx = np.unique(np.concatenate([start, lowest, highest, start + size - 1]))
+    idx = idx[idx < len(x)]
+    return x[idx], y[idx]
 
 
-def _clean(v: np.ndarray) -> list[float | None]:
-    return [None if not math.isfinite(float(e)) else float(e) for e in v]
+def _clean(v: np.ndarray, digits: int = 6) -> list[float | None]:
+    """JSON-ready values to `digits` significant digits of the series' largest (a plot shows
+    no more, and the page loads faster); non-finite values are gaps (None)."""
+    v = np.asarray(v, float)
+    finite = np.isfinite(v)
+    if finite.any():
+        top = float(np.max(np.abs(v[finite]))) or 1.0
+        decimals = max(0, digits - 1 - math.floor(math.log10(top)))
+        v = np.round(v, decimals)
+    return [float(e) if ok else None for e, ok in zip(v.tolist(), finite.tolist(), strict=True)]
 
 
 def trace(
@@ -87,6 +92,25 @@ def figure(
             "shapes": shapes or [],
         },
     }
+
+
+def figures_response(
+    files_dir,
+    team_id: int,
+    name: str,
+    key: str,
+    make,  # noqa: ANN001
+) -> Response:
+    """Figures as JSON, made once per `key` (what they are drawn from) and kept with the
+    derived data: a page opened again answers at once."""
+    body = derived_bytes(
+        files_dir,
+        team_id,
+        name,
+        f"figures-v{FIGURES_VERSION}|{key}",
+        lambda: json.dumps(make()).encode(),
+    )
+    return Response(body, media_type="application/json")
 
 
 def vertical_line(x: float, style: dict = GATE) -> dict[str, Any]:

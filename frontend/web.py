@@ -1,5 +1,5 @@
 """Rendering pages: the Jinja2 templates, their filters (numbers in the units a coach reads),
-and the static files, Plotly.js included, served from the installed packages (no CDN)."""
+and the static files, vendored Plotly.js and htmx included (no CDN)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,6 @@ import math
 from pathlib import Path
 from typing import Any
 
-import plotly
 from fastapi import Request
 from fastapi.responses import FileResponse, HTMLResponse
 from fastapi.templating import Jinja2Templates
@@ -17,8 +16,14 @@ from frontend.units import UNITS
 
 FRONTEND_DIR = Path(__file__).resolve().parent
 STATIC_DIR = FRONTEND_DIR / "static"
-PLOTLY_JS = Path(plotly.__file__).resolve().parent / "package_data" / "plotly.min.js"
+# plotly.js's basic bundle (scatter, bar, pie: all the pages draw): 1.1 MB against the plotly
+# package's 4.8 MB full bundle of the same version; bench/bench_pages.py measured the trial
+# page 1.08 -> 0.65 s and the result page 1.09 -> 0.81 s (median of 7 loads)
+PLOTLY_JS = STATIC_DIR / "vendor" / "plotly-basic-3.7.0.min.js"
 HTMX_JS = "/static/vendor/htmx-2.0.11.min.js"
+# versioned URL: the browser may keep it for good
+PLOTLY_URL = "/static/vendor/plotly-basic-3.7.0.min.js"
+IMMUTABLE = {"Cache-Control": "public, max-age=31536000, immutable"}
 
 templates = Jinja2Templates(directory=FRONTEND_DIR / "templates")
 
@@ -48,6 +53,7 @@ templates.env.filters["number"] = number
 templates.env.filters["in_unit"] = in_unit
 templates.env.filters["tojson_attr"] = lambda v: json.dumps(v)
 templates.env.globals["HTMX_JS"] = HTMX_JS
+templates.env.globals["PLOTLY_JS"] = PLOTLY_URL
 
 
 def render(request: Request, name: str, status_code: int = 200, **context: Any) -> HTMLResponse:
@@ -58,4 +64,4 @@ def render(request: Request, name: str, status_code: int = 200, **context: Any) 
 
 
 def plotly_js() -> FileResponse:
-    return FileResponse(PLOTLY_JS, media_type="text/javascript")
+    return FileResponse(PLOTLY_JS, media_type="text/javascript", headers=IMMUTABLE)

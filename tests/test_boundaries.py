@@ -36,6 +36,7 @@ def test_a_request_commits_before_its_response_is_sent(app, client, coach, deplo
     (tracking) got 409 "not synchronised" when the session committed after the response
     was sent (FastAPI's default scope of a dependency with yield)."""
     import json
+    import threading
 
     import anyio
     from sqlalchemy import func, select
@@ -78,6 +79,10 @@ def test_a_request_commits_before_its_response_is_sent(app, client, coach, deplo
             seen["status"] = message["status"]
             seen["athletes"] = await anyio.to_thread.run_sync(athletes)
 
-    anyio.run(app, scope, receive, send)
+    # in a thread of its own: the browser tests' Playwright keeps an event loop running in
+    # this one for the whole session
+    worker = threading.Thread(target=anyio.run, args=(app, scope, receive, send))
+    worker.start()
+    worker.join(timeout=60)
     assert seen["status"] == 201
     assert seen["athletes"] == before + 1  # visible to others when the client hears back

@@ -36,6 +36,7 @@ from backend.ingest.frame_motion import frame_motion
 from backend.ingest.goniometer import calibrate_session
 from backend.ingest.parsed import TIME, ParsedRecording
 from backend.ingest.parsed import ParsedStream as DataStream
+from backend.storage import derived_frame
 from backend.sync.service import SyncError
 
 
@@ -85,12 +86,34 @@ class _Trial:
         )
 
 
+MEASURE_VERSION = 1  # bump when _measure changes: cached signals are made again
+
+
 def measured_signals(
     db: Session, trial: Trial, files_dir: Path, gyro_axis: str = "z"
 ) -> pd.DataFrame:
     """Columns (SI): t, crank_angle, cadence, and where measured crank_torque,
-    left/right_torque, power, <joint> angles (rad), frame_velocity."""
+    left/right_torque, power, <joint> angles (rad), frame_velocity. Made once per state of
+    the trial's streams and clocks (then read from files/derived/)."""
     tr = _Trial(db, trial, files_dir)
+    name = f"trial-{trial.id}-signals-{gyro_axis}"
+    key = clocks_key(tr.streams)
+    return derived_frame(files_dir, trial.team_id, name, key, lambda: _measure(tr, gyro_axis))
+
+
+def clocks_key(streams: list[Stream]) -> str:
+    """What a trial's measured signals are made from: its streams and their clocks."""
+    return f"v{MEASURE_VERSION}|" + "|".join(
+        f"{s.id}:{s.storage_path}:{s.clock_offset_s!r}:{s.clock_drift!r}" for s in streams
+    )
+
+
+def trial_key(db: Session, trial: Trial) -> str:
+    streams = db.scalars(select(Stream).where(Stream.trial_id == trial.id).order_by(Stream.id))
+    return clocks_key(list(streams))
+
+
+def _measure(tr: _Trial, gyro_axis: str) -> pd.DataFrame:
     gyro = tr.find("gyroscope", f"gyro_{gyro_axis}_rad_s")
     reed = tr.find("reed")
     if gyro is None or reed is None:
@@ -217,6 +240,13 @@ def compare(
     if not same_crank_angle:
         m_angle = m_angle - np.nanmin(m_angle)
         sim_angle = sim_angle - sim_angle[0]
+    # only the measured revolutions the simulation covers enter R and the bins (a 10-minute
+    # trial against a 1-second fit would otherwise bin 1600 revolutions for nothing)
+    near = (m_angle >= np.nanmin(sim_angle) - 2 * math.pi) & (
+        m_angle <= np.nanmax(sim_angle) + 2 * math.pi
+    )
+    trial, measured = measured, measured[near]  # the asymmetry is the whole trial's
+    m_t, m_angle = m_t[near], m_angle[near]
     for signal, candidates in SIM_COLUMNS.items():
         col = next((c for c in candidates if c in simulated), None)
         if signal not in measured or col is None:
@@ -255,17 +285,17 @@ def compare(
         curves[signal] = bins
         cycles[signal] = cycle
     asym = {}
-    if {"left_torque", "right_torque"} <= set(measured):
+    if {"left_torque", "right_torque"} <= set(trial):
         asym["peak_torque"] = float(
-            asymmetry_index(np.nanmax(measured["right_torque"]), np.nanmax(measured["left_torque"]))
+            asymmetry_index(np.nanmax(trial["right_torque"]), np.nanmax(trial["left_torque"]))
         )
     for joint in ("hip", "knee", "ankle"):
         r, l_ = f"right_{joint}", f"left_{joint}"
-        if r in measured and l_ in measured:
+        if r in trial and l_ in trial:
             asym[f"{joint}_range_of_motion"] = float(
                 asymmetry_index(
-                    range_of_motion(measured[r].to_numpy()),
-                    range_of_motion(measured[l_].to_numpy()),
+                    range_of_motion(trial[r].to_numpy()),
+                    range_of_motion(trial[l_].to_numpy()),
                 )
             )
     return {

@@ -30,6 +30,8 @@ KIND_TITLES = {
     SWEEP: "Sweep: one simulation over a grid of settings",
 }
 SWEEP_ROWS = 2
+# a multi-start is a sweep over the initial guess: the same problem from several starts
+MULTISTART = {"grid.0.path": "guess_crank0", "grid.0.values": "45, 60, 75, 90, 105"}
 
 
 def error_in_words(error: str | None) -> str:
@@ -80,13 +82,15 @@ def new_job(
     of: str = "standing-start",
     athlete_id: int | None = None,
     trial_id: int | None = None,
+    preset: str = "",
 ) -> Response:
     if kind not in KIND_TITLES:
         kind = "ergometer-predictive"
     of = of if of in SIMULATIONS else "standing-start"
     fields = form_fields(SIMULATIONS[of if kind == SWEEP else kind])
+    form = MULTISTART if kind == SWEEP and preset == "multistart" else {}
     return _page(
-        request, db, user, kind, of, fields, athlete_id=athlete_id, trial_id=trial_id, form={}
+        request, db, user, kind, of, fields, athlete_id=athlete_id, trial_id=trial_id, form=form
     )
 
 

@@ -16,14 +16,23 @@ from fastapi import APIRouter, HTTPException, Request
 from fastapi.responses import JSONResponse, Response
 from sqlalchemy import select
 
-from backend.compare.service import compare, measured_signals
+from backend.compare.service import compare, measured_signals, trial_key
 from backend.db.models import Job, Result, Trial
 from backend.http.deps import DB, AppSettings, get_owned, scoped
 from backend.http.downloads import table_response
 from backend.results.service import result_folder, trajectory_frame
+from backend.storage import derived_bytes
 from backend.sync.service import SyncError
 from frontend.pages.jobs import KIND_TITLES
-from frontend.plots import GATE, MEASUREMENT, SIMULATION, figure, trace, vertical_line
+from frontend.plots import (
+    GATE,
+    MEASUREMENT,
+    SIMULATION,
+    figure,
+    figures_response,
+    trace,
+    vertical_line,
+)
 from frontend.session import PageUser
 from frontend.units import REVOLUTIONS, SAME, UNITS
 from frontend.web import number, render
@@ -120,14 +129,52 @@ def result_page(
     )
 
 
+SPREAD_OF = (
+    "objective",
+    "final_crank_angle",
+    "distance",
+    "initial_crank_angle_deg",
+    "peak_crank_torque",
+)
+
+
+def spread(rows: list[dict]) -> list[dict[str, Any]]:
+    """Min, max and range of each headline figure over the solved points (a multi-start:
+    how far apart the local optima the starts reached are)."""
+    out = []
+    for key in SPREAD_OF:
+        values = [
+            r[key]
+            for r in rows
+            if r.get("status") == "succeeded" and isinstance(r.get(key), int | float)
+        ]
+        if values:
+            lo, hi = min(values), max(values)
+            rel = (hi - lo) / abs(hi) if hi else 0.0
+            out.append(
+                {
+                    "figure": key,
+                    "min": lo,
+                    "max": hi,
+                    "range": hi - lo,
+                    "relative": rel,
+                    "n": len(values),
+                }
+            )
+    return out
+
+
 def _sweep_page(request, db, user, job, result, crumbs) -> Response:  # noqa: ANN001
     s = result.summary
+    grid = list(s.get("grid", {}))
     return render(
         request,
         "sweep.html",
         job=job,
         rows=s.get("rows", []),
-        grid=list(s.get("grid", {})),
+        grid=grid,
+        spread=spread(s.get("rows", [])),
+        multistart=bool(grid) and all(g.startswith("guess_") for g in grid),
         succeeded=s.get("succeeded"),
         total=s.get("total"),
         kind=job.settings.get("kind"),
@@ -325,21 +372,36 @@ def figures(
 ) -> JSONResponse:
     job = get_owned(db, Job, job_id, user)
     _, folder = result_folder(db, job_id, user, settings)
-    frame = trajectory_frame(folder, None)
     same = job.kind == "ergometer-tracking" and job.trial_id == trial_id
-    measured = _measured_overlay(db, user, trial_id, settings, same)
-    return JSONResponse(result_figures(frame, measured, _release_time(_metadata(folder)), same))
+
+    def make() -> list[dict[str, Any]]:
+        frame = trajectory_frame(folder, None)
+        measured = _measured_overlay(db, user, trial_id, settings, same)
+        return result_figures(frame, measured, _release_time(_metadata(folder)), same)
+
+    key = f"{folder}|{trial_id}|{_trial_state(db, user, trial_id)}"
+    return figures_response(settings.files_dir, job.team_id, f"job-{job.id}-figures", key, make)
+
+
+def _trial_state(db: DB, user, trial_id: int | None) -> str:  # noqa: ANN001
+    if trial_id is None:
+        return ""
+    return trial_key(db, get_owned(db, Trial, trial_id, user))
 
 
 def comparison_of(db: DB, user, job: Job, trial_id: int, settings) -> dict[str, Any]:  # noqa: ANN001
     trial = get_owned(db, Trial, trial_id, user)
     _, folder = result_folder(db, job.id, user, settings)
-    measured = measured_signals(db, trial, settings.files_dir)
     same = job.kind == "ergometer-tracking" and job.trial_id == trial_id
-    return {
-        "same_crank_angle": same,
-        **compare(measured, trajectory_frame(folder, None), same_crank_angle=same),
-    }
+
+    def make() -> bytes:
+        measured = measured_signals(db, trial, settings.files_dir)
+        comp = compare(measured, trajectory_frame(folder, None), same_crank_angle=same)
+        return json.dumps({"same_crank_angle": same, **comp}).encode()
+
+    key = f"{folder}|{trial_key(db, trial)}"
+    name = f"job-{job.id}-comparison-{trial.id}"
+    return json.loads(derived_bytes(settings.files_dir, job.team_id, name, key, make))
 
 
 @router.get("/results/{job_id}/comparison")

@@ -3,6 +3,7 @@ with its stacked plot and manual nudge, the measured signals vs time and crank a
 
 from __future__ import annotations
 
+import contextlib
 from typing import Annotated, Any
 
 import numpy as np
@@ -15,9 +16,10 @@ from backend.db.models import Recording, Stream, TrainingSession, Trial, TrialKi
 from backend.http.deps import DB, AppSettings, get_owned, scoped
 from backend.http.errors import ApiProblem
 from backend.recordings.service import upload
+from backend.storage import derived_frame
 from backend.sync.service import SyncError, clear_override, override_stream, synchronise_trial
 from backend.trials.service import create_trial
-from frontend.plots import MEASUREMENT, figure, trace
+from frontend.plots import MEASUREMENT, downsample, figure, figures_response, trace
 from frontend.session import PageUser
 from frontend.units import REVOLUTIONS, SAME, UNITS
 from frontend.web import render
@@ -147,7 +149,17 @@ def sync(
     except SyncError as exc:
         return _panel(request, db, trial, error=str(exc))
     db.flush()
+    _measure_now(db, trial, settings)
     return _panel(request, db, trial, report)
+
+
+def _measure_now(db: DB, trial: Trial, settings: AppSettings) -> None:
+    """Make the trial's measured signals for its new clocks now, while the coach waits for
+    the sync anyway, so the page that follows opens at once."""
+    from backend.compare.service import measured_signals
+
+    with contextlib.suppress(SyncError):  # not enough synchronised: the page says so
+        measured_signals(db, trial, settings.files_dir)
 
 
 @router.post("/streams/{stream_id}/offset")
@@ -174,6 +186,17 @@ def clear_nudge(request: Request, stream_id: int, user: PageUser, db: DB) -> Res
     return _panel(request, db, db.get(Trial, s.trial_id))
 
 
+def _preview(frame: pd.DataFrame) -> pd.DataFrame:
+    """A stream's first channel, downsampled for the stacked plot and scaled to 0..0.8, on
+    its device clock (the clock map is applied when it is drawn)."""
+    col = _main_channel(frame) if TIME in frame else None
+    if col is None:
+        return pd.DataFrame({"t": [], "y": []})
+    t, v = downsample(frame[TIME].to_numpy(), frame[col].to_numpy(dtype=float))
+    lo, hi = np.nanmin(v), np.nanmax(v)
+    return pd.DataFrame({"t": t, "y": (v - lo) / (hi - lo if hi > lo else 1.0) * 0.8})
+
+
 def _main_channel(frame: pd.DataFrame) -> str | None:
     numeric = [c for c in frame.columns if c != TIME and pd.api.types.is_numeric_dtype(frame[c])]
     return numeric[0] if numeric else None
@@ -189,16 +212,18 @@ def sync_figure(trial_id: int, user: PageUser, db: DB, settings: AppSettings) ->
     for s in streams:
         if s.clock_offset_s is None or s.kind == "table":
             continue
-        frame = pd.read_parquet(settings.files_dir / s.storage_path)
-        col = _main_channel(frame) if TIME in frame else None
-        if col is None:
+        preview = derived_frame(
+            settings.files_dir,
+            s.team_id,
+            f"stream-{s.id}-preview",
+            s.storage_path,
+            lambda s=s: _preview(pd.read_parquet(settings.files_dir / s.storage_path)),
+        )
+        if preview.empty:
             continue
-        t = (1.0 + (s.clock_drift or 0.0)) * frame[TIME].to_numpy() + s.clock_offset_s
-        v = frame[col].to_numpy(dtype=float)
-        lo, hi = np.nanmin(v), np.nanmax(v)
+        t = (1.0 + (s.clock_drift or 0.0)) * preview["t"].to_numpy() + s.clock_offset_s
         level = len(ticks)
-        y = level + (v - lo) / (hi - lo if hi > lo else 1.0) * 0.8
-        traces.append(trace(t, y, f"{s.name}: {col}", {"width": 1}))
+        traces.append(trace(t, level + preview["y"].to_numpy(), s.name, {"width": 1}))
         ticks.append((level + 0.4, s.name))
     if not traces:
         return JSONResponse({"message": "Synchronise the trial to see its streams on one clock."})
@@ -271,11 +296,16 @@ def signal_figures(measured: pd.DataFrame) -> list[dict[str, Any]]:
 
 @router.get("/trials/{trial_id}/figures/signals.json")
 def signals_figures(trial_id: int, user: PageUser, db: DB, settings: AppSettings) -> JSONResponse:
-    from backend.compare.service import measured_signals
+    from backend.compare.service import measured_signals, trial_key
 
     trial = get_owned(db, Trial, trial_id, user)
     try:
-        measured = measured_signals(db, trial, settings.files_dir)
+        return figures_response(
+            settings.files_dir,
+            trial.team_id,
+            f"trial-{trial.id}-signals-figures",
+            trial_key(db, trial),
+            lambda: signal_figures(measured_signals(db, trial, settings.files_dir)),
+        )
     except SyncError as exc:  # not an error of the page: the trial is not ready yet
         return JSONResponse({"message": f"No measured signals yet: {exc}."})
-    return JSONResponse(signal_figures(measured))

@@ -10,7 +10,6 @@ const CONFIG = {
   modeBarButtonsToRemove: ["select2d", "lasso2d"],
 };
 const pending = new Map(); // placeholder element -> figure
-
 async function draw(el) {
   const fig = pending.get(el);
   if (!fig) return;
