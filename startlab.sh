@@ -36,7 +36,7 @@ cmd="${1:-help}"
 [ $# -gt 0 ] && shift
 case "$cmd" in
   up)   ensure_installed; exec "$VENV/bin/startlab" up "$@" ;;
-  test) ensure_installed; exec "$VENV/bin/python" -m pytest "$@" ;;
+  test) ensure_installed; exec "$VENV/bin/python" -m pytest -n "${STARTLAB_TEST_WORKERS:-2}" --dist loadfile "$@" ;;
   help|-h|--help)
         sed -n '2,5p' "$0" | sed 's/^# \{0,1\}//' ;;
   *)    ensure_installed; exec "$VENV/bin/startlab" "$cmd" "$@" ;;

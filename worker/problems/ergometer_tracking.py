@@ -24,6 +24,7 @@ start at rest necessarily).
 
 from __future__ import annotations
 
+import dataclasses
 from typing import get_args
 
 import casadi as ca
@@ -32,10 +33,12 @@ import numpy as np
 from worker.ocp import OCP, Guess, PhaseGuess
 from worker.sim.multibody import MultibodyModel
 
+from .audit import derived_frame
 from .contract import ErgometerTrackingSettings, TrialData
 from .contract.problems import SIGNALS
 from .guess import follow_crank, inverse_dynamics, motion_values, pose_table, project_guess
 from .phase import PhaseSpec, applied_torque, build_phase
+from .points import FPS, frame_times, measured_frame
 from .runner import BuiltProblem, ProblemDefinition, check_model, settings_model
 
 PHASE = "ride"
@@ -241,6 +244,32 @@ def synthetic_trial(
 
 
 # kind, settings class, models, build, summary fields (runner.ProblemDefinition)
+def ghost(settings: ErgometerTrackingSettings, solution, built: BuiltProblem):
+    """The model posed at the trial's measured crank angle and right-leg joint angles (the
+    left leg as simulated at the same time), at the viewer's frame rate over the fitted
+    window. A minimal-coordinate model is posed through its joint-coordinate parent (same
+    points and parameters), whose coordinates are the joint angles (Table 3.2)."""
+    spec = built.specs[PHASE]
+    T = solution.phases[PHASE].duration
+    t = frame_times(0.0, T, FPS)
+    W, _ = solution.sample(PHASE, t / T)
+    p = np.array(list(solution.parameters.values()), float)
+    d = derived_frame(spec, W, p, t)
+    joints = dataclasses.replace(spec, model=spec.model.parent or spec.model)
+    m = joints.model
+    q = np.vstack([d[f"joint_angle_{n}"].to_numpy() for n in m.q_names if n != "crank"])
+    crank = W[spec.model.q_names.index("crank")]
+    q = np.insert(q, m.q_names.index("crank"), crank, axis=0)
+    t_trial, vals = trial_arrays(settings.trial)
+    measured = {k: np.interp(t, t_trial, vals[:, i]) for i, k in enumerate(SIGNALS)}
+    for k, name in (("crank", "crank"), ("hip", "hip_r"), ("knee", "knee_r"), ("ankle", "ankle_r")):
+        q[m.q_names.index(name)] = measured[k]
+    if settings.hip_reference == "vertical":  # measured: thigh vs vertical; q: hip vs trunk
+        i = m.q_names.index("hip_r")
+        q[i] += (d["joint_angle_hip_r"] - d["thigh_angle_r"]).to_numpy()
+    return measured_frame(joints, q, t, p, settings.make_bicycle())
+
+
 PROBLEM = ProblemDefinition(
-    "ergometer-tracking", ErgometerTrackingSettings, settings_model, build, summarize
+    "ergometer-tracking", ErgometerTrackingSettings, settings_model, build, summarize, ghost=ghost
 )

@@ -42,6 +42,7 @@ from worker.sim.multibody import MultibodyModel
 from .audit import derived_frame, energy_audit, loop_error
 from .contract import LOOP_TOL
 from .phase import PhaseSpec, prescale_guess_torques
+from .points import points_frame
 
 ProgressFn = Callable[[dict], None]
 
@@ -109,6 +110,9 @@ class ProblemDefinition:
     summarize: Callable[[Any, Solution, dict[str, pd.DataFrame]], dict]
     # (settings, n) -> intervals per phase of the mesh with n intervals; None: n in every phase
     mesh: Callable[[Any, int], dict[str, int]] | None = None
+    # (settings, solution, built) -> the model posed at the measured trial's coordinates
+    # (points.measured_frame), for the viewer's ghost figure; None: no measured trial
+    ghost: Callable[[Any, Solution, BuiltProblem], pd.DataFrame] | None = None
 
 
 class ProblemHooks(RefinementHooks):
@@ -198,6 +202,8 @@ class ProblemResult:
     summary: dict
     settings: dict
     version: str = field(default_factory=code_version)
+    # points.parquet (and points_measured.parquet for a tracking fit): see worker.problems.points
+    points: dict[str, pd.DataFrame] = field(default_factory=dict)
 
     @classmethod
     def load(cls, directory: str | Path) -> ProblemResult:
@@ -212,6 +218,7 @@ class ProblemResult:
             meta["summary"],
             meta["settings"],
             meta["version"],
+            {n: pd.read_parquet(d / f"{n}.parquet") for n in meta.get("points_files", [])},
         )
 
     def metadata(self) -> dict:
@@ -224,6 +231,7 @@ class ProblemResult:
             "audit": self.audit,
             "convergence": self.convergence,
             "derived_files": {n: f"derived_{n}.parquet" for n in self.derived},
+            "points_files": list(self.points),
         }
 
     def save(self, directory: str | Path) -> Path:
@@ -232,6 +240,8 @@ class ProblemResult:
         dir/problem.json (kind, exact settings, code version, summary, audit, convergence)."""
         d = self.result.save(directory)
         write_frames(d, "derived", self.derived)
+        for name, frame in self.points.items():
+            frame.to_parquet(d / f"{name}.parquet", index=False)
         write_json(d / "problem.json", self.metadata())
         return d
 
@@ -289,6 +299,12 @@ def finish(
     }
     summary.update(problem.summarize(settings, solution, derived))
     summary["optimal"] = bool(solution.success and not audit["flagged"])
+    points = {}
+    if solution.can_sample:
+        points["points"] = points_frame(built.specs, solution, settings.make_bicycle())
+        ghost = problem.ghost(settings, solution, built) if problem.ghost else None
+        if ghost is not None:
+            points["points_measured"] = ghost
     return ProblemResult(
-        problem.kind, solution, derived, audit, report, summary, settings.to_dict()
+        problem.kind, solution, derived, audit, report, summary, settings.to_dict(), points=points
     )
