@@ -10,13 +10,13 @@ from fastapi.staticfiles import StaticFiles
 
 def install(app: FastAPI) -> None:
     """Mount the static files and the page routes on the application."""
-    from frontend.pages import athletes, jobs, login, results, trials
+    from frontend.pages import athletes, jobs, login, results, trials, viewer
     from frontend.session import LoginRequired
     from frontend.web import PLOTLY_URL, STATIC_DIR, plotly_js
 
     app.add_api_route(PLOTLY_URL, plotly_js, include_in_schema=False)
     app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
-    for module in (login, athletes, trials, jobs, results):
+    for module in (login, athletes, trials, jobs, results, viewer):
         app.include_router(module.router)
 
     @app.exception_handler(LoginRequired)

@@ -24,6 +24,7 @@ from backend.results.service import result_folder, trajectory_frame
 from backend.storage import derived_bytes
 from backend.sync.service import SyncError
 from frontend.pages.jobs import KIND_TITLES
+from frontend.pages.viewer import viewer_context
 from frontend.plots import (
     GATE,
     MEASUREMENT,
@@ -126,6 +127,7 @@ def result_page(
         trials=trials,
         trial_id=chosen,
         crumbs=crumbs,
+        viewer=viewer_context(db, user, settings, job, dict(request.query_params)),
     )
 
 

@@ -22,13 +22,9 @@ from tests.browser.conftest import (
 )
 
 
-def test_first_look_shows_the_demo_result(server: Server, desktop: Watched):
-    """On an empty database `startlab up` seeds a synchronised demo trial and simulations of
-    it: a newcomer logs in and sees a result with plots and a comparison. (How soon after
-    start is a benchmark figure: bench/bench_pages.py prints it; here it only has to come.)"""
-    log_in(desktop, server)
-    page = desktop.page
-    page.click("text=Simulations")
+def wait_for_demo_fit(page, server: Server) -> None:  # noqa: ANN001
+    """On the simulations list until the demo tracking fit has succeeded."""
+    page.goto(server.url + "/jobs")
     deadline = server.started + 600
     while (
         page.locator("a:has-text('ergometer-tracking')").count() == 0
@@ -38,6 +34,15 @@ def test_first_look_shows_the_demo_result(server: Server, desktop: Watched):
         assert time.monotonic() < deadline, "the demo tracking fit did not finish"
         time.sleep(2)
         page.reload()
+
+
+def test_first_look_shows_the_demo_result(server: Server, desktop: Watched):
+    """On an empty database `startlab up` seeds a synchronised demo trial and simulations of
+    it: a newcomer logs in and sees a result with plots and a comparison. (How soon after
+    start is a benchmark figure: bench/bench_pages.py prints it; here it only has to come.)"""
+    log_in(desktop, server)
+    page = desktop.page
+    wait_for_demo_fit(page, server)
     page.click("tr:has(a:has-text('ergometer-tracking')) a >> nth=0")
     page.click("#open-result")
     page.wait_for_selector("#comparison-table tbody tr")
@@ -221,6 +226,9 @@ def test_another_teams_coach_gets_404_on_every_page(server: Server, browser):  #
             "/results/1/comparison/figures.json?trial_id=2",
             "/results/1/tables/convergence.csv",
             "/results/1/trajectory.csv",
+            "/results/1/recording.viser",
+            "/results/1/recording.viser?ghost=0&align=crank",
+            "/results/1/viewer.html",
         ]
         for url in urls:
             r = w.page.request.get(server.url + url)
@@ -273,3 +281,86 @@ def test_a_multistart_and_a_failed_simulation(server: Server, desktop: Watched):
     page.wait_for_selector("#status:text('failed')", timeout=120_000)
     reason = page.locator("#job .error").inner_text()
     assert reason.startswith("the solver did not converge: Maximum_Iterations_Exceeded"), reason
+
+
+def figure_pixels(png: bytes) -> tuple[int, int]:
+    """(blue, red) pixels of a screenshot of the WebGL canvas: the simulation's blue
+    (31, 119, 180) and the measurement's red (214, 39, 40), as the renderer shades them."""
+    import io as _io
+
+    import numpy as np
+    from PIL import Image
+
+    rgb = np.asarray(Image.open(_io.BytesIO(png)).convert("RGB")).astype(int)
+    r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
+    blue = (b > 150) & (b > r + 40) & (g > r)
+    red = (r > 170) & (r > g + 50) & (r > b + 50)
+    return int(blue.sum()), int(red.sum())
+
+
+def _viewer_frame(page):  # noqa: ANN001, ANN202
+    page.wait_for_selector("#viewer")
+    frame = page.frame_locator("#viewer")
+    frame.locator(".mantine-Slider-root").wait_for(timeout=60_000)
+    return frame
+
+
+def test_the_viewer_plays_the_result_beside_the_plots(server: Server, desktop: Watched):
+    """The demo tracking fit in viser's client: the figure is drawn (the canvas holds the
+    simulation's blue and the measurement's red), it moves (two screenshots differ, the
+    readout's time advances), and the adapter of viewer_sync.js follows and seeks it."""
+    log_in(desktop, server)
+    page = desktop.page
+    wait_for_demo_fit(page, server)  # the demo's first job
+    page.goto(server.url + "/results/1")
+    frame = _viewer_frame(page)
+    canvas = frame.locator("canvas:visible").first
+    page.locator("#viewer").scroll_into_view_if_needed()
+    # from the start: seek to 0 (the player pauses there), then play
+    viewer_time = "() => window.startlabViewer.playerTime(document.getElementById('viewer'))"
+    page.wait_for_function(viewer_time.replace("=> ", "=> null !== "))
+    page.evaluate("() => window.startlabViewer.seek(document.getElementById('viewer'), 0)")
+    frame.locator("button:has(.tabler-icon-player-play-filled)").click()
+    first_time, first_shot = page.evaluate(viewer_time), canvas.screenshot()
+    page.wait_for_timeout(300)
+    assert canvas.screenshot() != first_shot, "the scene does not move"
+    assert page.evaluate(viewer_time) > first_time + 0.1, "the time readout does not advance"
+    readout = frame.locator("input[inputmode=decimal]")  # the player's time field
+    blue, red = figure_pixels(canvas.screenshot())
+    assert blue > 200 and red > 100, (blue, red)
+    # the cursor of the plots vs time follows the viewer's time
+    desktop.draw_all_plots()
+    page.wait_for_function(
+        "() => document.querySelector('#result-plots .plot[data-cursor]') !== null"
+    )
+    # clicking a plot vs time seeks the viewer there (the player pauses at that instant)
+    plot = page.locator("#result-plots .plot[data-cursor]").first
+    plot.scroll_into_view_if_needed()
+    box = plot.locator(".nsewdrag").first.bounding_box()
+    plot.locator(".nsewdrag").first.click(
+        position={"x": box["width"] * 0.5, "y": box["height"] * 0.5}
+    )
+    page.wait_for_timeout(300)
+    target = float(plot.get_attribute("data-cursor"))
+    now = page.evaluate("() => window.startlabViewer.playerTime(document.getElementById('viewer'))")
+    assert now == pytest.approx(target, abs=0.03), (now, target)
+    page.wait_for_timeout(300)
+    assert float(readout.input_value()) == pytest.approx(target, abs=0.06)
+    desktop.shot("viewer")
+    # the same crank angle instead of the same time; a download that plays offline
+    page.select_option("select[name=align]", "crank")
+    page.click("#viewer-options button[type=submit]")
+    _viewer_frame(page)
+    with page.expect_download() as download:
+        page.click("text=Download as HTML")
+    html = download.value.path().read_text()
+    assert "__VISER_EMBED_DATA__" in html and "<canvas" not in html[:200]
+
+
+def test_a_recording_needs_a_session(server: Server):
+    import httpx
+
+    for url in ("/results/1/recording.viser", "/results/1/viewer.html"):
+        r = httpx.get(server.url + url)
+        assert r.status_code == 401, (url, r.status_code)
+    assert httpx.get(server.url + "/viewer/").status_code == 200  # the client itself is public
