@@ -211,6 +211,43 @@ PROBLEMS = ("ergometer-predictive", "ergometer-tracking", "standing-start")
 
 
 @app.command()
+def view(
+    jobs: Annotated[list[int], typer.Argument(help="result(s) to show; the first one leads")],
+    port: Annotated[int, typer.Option(help="port on 127.0.0.1")] = 8090,
+    align: Annotated[str, typer.Option(help="ghost at the same 'time' or 'crank' angle")] = "time",
+) -> None:
+    """Open a live 3D viewer (viser, on 127.0.0.1) of results, with toggles for the measured
+    ghost, joint torques as arcs and pedal force vectors."""
+    from sqlalchemy import select
+
+    from backend.db.engine import session_scope
+    from backend.db.models import Job, Result
+    from backend.viewer.live import serve
+    from backend.viewer.service import NoPoints, View, figures
+
+    settings = _settings()
+    folders = []
+    with session_scope(settings.effective_database_url) as db:
+        for job_id in jobs:
+            result = db.scalar(select(Result).where(Result.job_id == job_id))
+            if result is None or not result.storage_path:
+                typer.echo(f"error: job {job_id} has no stored result", err=True)
+                raise typer.Exit(2)
+            folders.append(
+                (settings.files_dir / result.storage_path, f"#{job_id} {db.get(Job, job_id).kind}")
+            )
+    (folder, name), others = folders[0], tuple(folders[1:])
+    try:
+        figs = figures(
+            View(folder, name, others, ghost=True, align="crank" if align == "crank" else "time")
+        )
+    except NoPoints as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from exc
+    serve(figs, port)
+
+
+@app.command()
 def solve(
     problem: Annotated[str, typer.Argument(help=" | ".join(PROBLEMS))],
     athlete: Annotated[Path | None, typer.Option(help="athlete JSON/YAML")] = None,

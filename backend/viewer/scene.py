@@ -263,3 +263,44 @@ def record(figures: list[Figure], title: str = "", fps: float = FPS, html: bool 
         return serializer.as_html() if html else serializer.serialize()
     finally:
         server.stop()
+
+
+TORQUE_FULL = 150.0  # N m drawn as a three-quarter circle
+FORCE_SCALE = 0.0005  # m per N of pedal force (1000 N: 0.5 m)
+POSITIVE, NEGATIVE = (44, 160, 44), (214, 39, 40)
+
+
+def torque_arcs(row: pd.Series, side: str = "r") -> tuple[np.ndarray, np.ndarray]:
+    """Arcs around the joints of a leg: span ∝ |active torque|, green + / red − (live view)."""
+    segs, cols = [], []
+    for joint in ("hip", "knee", "ankle"):
+        tau = row.get(f"active_torque_{joint}_{side}")
+        if tau is None or not np.isfinite(tau):
+            continue
+        span = 1.5 * np.pi * min(abs(tau) / TORQUE_FULL, 1.0) * np.sign(tau)
+        a = np.linspace(0.0, span, 13)
+        cx, cz = row[f"{joint}_{side}_x"], row[f"{joint}_{side}_z"]
+        pts = np.stack([cx + 0.07 * np.cos(a), np.full_like(a, Y[side]), cz + 0.07 * np.sin(a)], 1)
+        segs.append(np.stack([pts[:-1], pts[1:]], 1))
+        cols += [POSITIVE if tau >= 0 else NEGATIVE] * (len(a) - 1)
+    if not segs:
+        return np.zeros((0, 2, 3), np.float32), np.zeros((0, 2, 3), np.uint8)
+    colours = np.repeat(np.asarray(cols, np.uint8)[:, None], 2, 1)
+    return np.concatenate(segs).astype(np.float32), colours
+
+
+def pedal_forces(row: pd.Series) -> np.ndarray:
+    """Force vectors at both pedals from their radial and propulsive parts (live view): radial
+    along the crank, propulsive perpendicular to it in the forward pedalling sense."""
+    out = []
+    for side in ("r", "l"):
+        fr, fp = row.get(f"pedal_force_radial_{side}"), row.get(f"pedal_force_propulsive_{side}")
+        if fr is None or fp is None:
+            continue
+        px, pz = row[f"pedal_{side}_x"], row[f"pedal_{side}_z"]
+        e = np.array([px - row["bb_x"], pz - row["bb_z"]])
+        e /= max(np.linalg.norm(e), 1e-9)
+        tangent = np.array([e[1], -e[0]])  # clockwise seen from the right: forward pedalling
+        f = (fr * e + fp * tangent) * FORCE_SCALE
+        out.append([(px, Y[side], pz), (px + f[0], Y[side], pz + f[1])])
+    return np.asarray(out, np.float32).reshape(-1, 2, 3)
