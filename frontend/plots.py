@@ -20,7 +20,7 @@ SIMULATION = {"color": "#1f4e9c", "width": 2}
 MEASUREMENT = {"color": "#c0392b", "width": 2, "dash": "dash"}
 GATE = {"color": "black", "width": 1.5, "dash": "dash"}
 MAX_POINTS = 2000  # per trace: a plot's width in pixels, twice over
-FIGURES_VERSION = 1  # bump when a figure changes: the cached figures are made again
+FIGURES_VERSION = 2  # bump when a figure changes: the cached figures are made again
 
 
 def downsample(x: np.ndarray, y: np.ndarray, n: int = MAX_POINTS) -> tuple[np.ndarray, np.ndarray]:

@@ -162,3 +162,60 @@ def test_killed_worker_job_taken_over_by_another_worker_once(isolated, coach, tm
             stop_process_group(first)
         if second is not None:
             stop_process_group(second)
+
+
+def test_a_solve_failing_during_shutdown_is_left_for_the_next_worker(
+    deployment, coach, monkeypatch
+):
+    """`startlab up` stops the worker's process group: a solve's gcc dies and the solve
+    raises. That is the shutdown, not the job: it stays running (its lease goes stale and
+    the next worker takes it), not `failed` with a compiler error."""
+    from backend.db.models import Job, JobStatus
+    from backend.jobs.lifecycle import create as create_job
+    from worker.jobs import runner
+
+    def compiler_killed(raw, progress, out_dir):  # noqa: ANN001, ANN202
+        runner.STOPPING.set()  # what the SIGTERM handler does
+        raise RuntimeError("shell_compiler.cpp:231: Compilation failed.")
+
+    monkeypatch.setitem(runner.HANDLERS, "nlp-demo", compiler_killed)
+    with session_scope(deployment.effective_database_url) as db:
+        jid = create_job(
+            db, team_id=coach.team_id, created_by=None, kind="nlp-demo", settings={}
+        ).id
+    try:
+        runner.run_job(jid, deployment)
+    finally:
+        runner.STOPPING.clear()
+    with session_scope(deployment.effective_database_url) as db:
+        job = db.get(Job, jid)
+        assert job.status is JobStatus.running and job.error is None
+    # without a shutdown the same error fails the job, with the reason
+    monkeypatch.setitem(
+        runner.HANDLERS, "nlp-demo", lambda *a: (_ for _ in ()).throw(RuntimeError("boom"))
+    )
+    with session_scope(deployment.effective_database_url) as db:
+        jid2 = create_job(
+            db, team_id=coach.team_id, created_by=None, kind="nlp-demo", settings={}
+        ).id
+    runner.run_job(jid2, deployment)
+    with session_scope(deployment.effective_database_url) as db:
+        assert db.get(Job, jid2).status is JobStatus.failed
+
+
+def test_the_stop_signal_is_noted_and_passed_on():
+    import os
+    import signal
+
+    from worker.jobs import runner
+
+    seen = []
+    before = signal.signal(signal.SIGTERM, lambda num, frame: seen.append(num))
+    try:
+        runner.watch_stop_signals()
+        os.kill(os.getpid(), signal.SIGTERM)
+        assert runner.STOPPING.is_set() and seen == [signal.SIGTERM]
+    finally:
+        signal.signal(signal.SIGTERM, before)
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        runner.STOPPING.clear()

@@ -44,8 +44,10 @@ def run_job_task(self, job_id: int) -> None:  # noqa: ANN001 - celery Task
 def _fresh_connections(**_: object) -> None:
     # Pool processes are forked: never share the parent's database connections.
     from backend.db.engine import get_engine
+    from worker.jobs.runner import watch_stop_signals
 
     get_engine(settings.effective_database_url).dispose(close=False)
+    watch_stop_signals()
 
 
 def _reaper_loop() -> None:

@@ -82,15 +82,19 @@ class Figure:
     def duration(self) -> float:
         return float(self.frame["t"].iloc[-1])
 
-    def at(self, t: float) -> pd.Series:
-        """Every column at time t (linear between frames; held after the end)."""
-        tt = self.frame["t"].to_numpy()
+    def at(self, t: float) -> dict[str, float]:
+        """Every numeric column at time t (linear between frames; held after the end)."""
+        if not hasattr(self, "_values"):  # numpy once: a recording asks for every frame
+            num = self.frame.select_dtypes("number")
+            self._columns, self._values = list(num.columns), num.to_numpy(float)
+            self._t = self.frame["t"].to_numpy(float)
+        tt = self._t
         i = int(np.clip(np.searchsorted(tt, t), 1, len(tt) - 1))
         w = float(np.clip((t - tt[i - 1]) / max(tt[i] - tt[i - 1], 1e-12), 0.0, 1.0))
-        num = self.frame.select_dtypes("number")
-        return num.iloc[i - 1] * (1 - w) + num.iloc[i] * w
+        row = self._values[i - 1] * (1 - w) + self._values[i] * w
+        return dict(zip(self._columns, row.tolist(), strict=True))
 
-    def body_points(self, row: pd.Series) -> np.ndarray:
+    def body_points(self, row) -> np.ndarray:  # noqa: ANN001 - a dict or Series of a frame
         """(n_segments, 2, 3) float32 of the body, crank and frame segments."""
         out = [
             [(row[f"{a}_x"], Y[side], row[f"{a}_z"]), (row[f"{b}_x"], Y[side], row[f"{b}_z"])]
@@ -176,6 +180,7 @@ class Scene:
                 wheels[w] = handle
             self.wheels.append(wheels)
         self.title = title
+        self.crank0 = float(first.frame["crank"].iloc[0]) if "crank" in first.frame else 0.0
         self.x0 = float(first.frame["bb_x"].iloc[0]) if "bb_x" in first.frame else 0.0
         self.top = float(first.frame.filter(regex="_z$").iloc[0].max()) + 0.3
         self.readout = scene.add_label("/readout", title, position=(self.x0, 0.0, self.top))
@@ -186,15 +191,17 @@ class Scene:
         floor = 0.0 if self.track else bb_z - fig.attrs.get("bb_height", 0.28)
         x0 = float(df["bb_x"].iloc[0]) if "bb_x" in df else 0.0
         far = x0 + max(float(df["distance"].max()) if "distance" in df else 0.0, 0.0) + 6.0
-        start, end = x0 - 4.0, far
-        line = np.array(
-            [[(start, -0.6, floor), (end, -0.6, floor)], [(start, 0.6, floor), (end, 0.6, floor)]]
-        )
-        scene.add_line_segments(
-            "/stage/ground/edges",
-            points=line.astype(np.float32),
-            colors=(160, 160, 160),
-            line_width=1.5,
+        start = x0 - 4.0
+        end = start + 2.0 * np.ceil((far - start) / 2.0)  # even length: grid lines on the marks
+        # a floor with a line every 0.5 m (and every metre darker) across 1.2 m of track
+        scene.add_grid(
+            "/stage/ground/grid",
+            width=end - start,
+            height=1.2,
+            plane="xy",
+            cell_size=0.5,
+            section_size=1.0,
+            position=((start + end) / 2, 0.0, floor),
         )
         if not self.track:
             return
@@ -231,8 +238,9 @@ class Scene:
                 handle.wxyz = y_rotation(float(row[f"{w}_wheel_angle"]))
         travelled = float(first.get("distance", 0.0))
         self.stage.position = (-travelled, 0.0, 0.0)
-        crank = np.degrees(float(first["crank"])) if "crank" in first else float("nan")
-        text = f"t {t:5.2f} s · crank {crank:6.0f}°"
+        crank = float(first.get("crank", float("nan")))
+        turns = (crank - self.crank0) / (2 * np.pi)
+        text = f"t {t:5.2f} s · crank {np.degrees(crank) % 360:3.0f}° · {turns:4.2f} rev"
         if self.track:
             text += f" · {travelled:5.2f} m"
         self.readout.text = f"{self.title}  {text}" if self.title else text

@@ -19,7 +19,7 @@ import pandas as pd
 
 from .scene import FIGURE_COLOURS, GHOST, Figure, align_by_crank, record
 
-SCENE_VERSION = "1"  # bump when the scene's drawing changes: cached recordings are rebuilt
+SCENE_VERSION = "2"  # bump when the scene's drawing changes: cached recordings are rebuilt
 Align = Literal["time", "crank"]
 VIEWER_CLIENT = "/viewer/"
 
@@ -97,7 +97,7 @@ def camera(frame: pd.DataFrame) -> dict[str, str]:
     zs = [frame[c].iloc[0] for c in ("bb_z", "hip_r_z") if c in frame]
     x, z = float(sum(xs) / len(xs)), float(sum(zs) / len(zs))
     return {
-        "initialCameraPosition": f"{x:.3f},{-2.8 if track else -2.0},{z + 0.3:.3f}",
+        "initialCameraPosition": f"{x:.3f},{-2.6 if track else -1.7},{z + 0.3:.3f}",
         "initialCameraLookAt": f"{x:.3f},0,{z + 0.1:.3f}",
         "initialCameraUp": "0,0,1",
     }

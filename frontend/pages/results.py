@@ -219,11 +219,13 @@ def result_figures(
     travelled = crank if same_angle else crank - crank[0]
     shapes = [vertical_line(release_t, GATE)] if release_t is not None else []
     shift = 0.0
-    if measured is not None:  # line the measured motion onset up with the simulated one
+    if measured is not None:
         measured = _within(measured, travelled)
-        shift = _onset(t, travelled) - _onset(
-            measured["t"].to_numpy(), measured["travelled"].to_numpy()
-        )
+        mt, ma = measured["t"].to_numpy(), measured["travelled"].to_numpy()
+        if same_angle:  # a fit of a window of the trial: the instant its crank angle was
+            shift = t[0] - float(np.interp(travelled[0], np.maximum.accumulate(ma), mt))
+        else:  # line the measured motion onset up with the simulated one
+            shift = _onset(t, travelled) - _onset(mt, ma)
     figs = []
 
     def pair(title: str, y_label: str, sim: list[tuple], meas: list[tuple]) -> None:

@@ -8,6 +8,8 @@ heartbeat, whichever comes first.
 from __future__ import annotations
 
 import logging
+import os
+import signal
 import threading
 import time
 from collections.abc import Callable
@@ -26,6 +28,27 @@ from worker.jobs.lease import Claim, claim, heartbeat, holds, identity
 
 log = logging.getLogger(__name__)
 PROGRESS_MIN_INTERVAL_S = 0.5  # IPOPT reports every iteration; the database needs far fewer
+# Set when this process is told to stop (SIGTERM/SIGINT). `startlab up` stops the worker's
+# whole process group, so a solve's gcc dies with it and the solve fails: that failure is
+# the shutdown's, not the job's. The job is left running; its lease goes stale and the next
+# worker's reaper sends it again (as after a crash).
+STOPPING = threading.Event()
+
+
+def watch_stop_signals() -> None:
+    """Note SIGTERM/SIGINT in STOPPING, then do what the process did with them before."""
+    for signum in (signal.SIGTERM, signal.SIGINT):
+        previous = signal.getsignal(signum)
+
+        def on_signal(num, frame, previous=previous) -> None:  # noqa: ANN001
+            STOPPING.set()
+            if callable(previous):
+                previous(num, frame)
+            elif previous == signal.SIG_DFL:
+                signal.signal(num, signal.SIG_DFL)
+                os.kill(os.getpid(), num)
+
+        signal.signal(signum, on_signal)
 
 
 class LeaseLost(RuntimeError):
@@ -128,6 +151,13 @@ def run_job(job_id: int, settings: Settings) -> None:
             _complete_parent(url, job_id)
             return
         except Exception as exc:
+            if STOPPING.is_set():
+                log.warning(
+                    "job %s interrupted by the worker's shutdown (%s): left for the next worker",
+                    job_id,
+                    type(exc).__name__,
+                )
+                return
             log.info("job %s failed: %s", job_id, exc, exc_info=log.isEnabledFor(10))
             _finish(url, job_id, me, JobStatus.failed, f"{type(exc).__name__}: {exc}")
             _complete_parent(url, job_id)
