@@ -160,3 +160,37 @@ def test_ergometer_trial_syncs_torque_and_mocap_and_refuses_the_stationary_frame
     client.post(f"/api/trials/{trial_id}/sync", headers=coach.headers)
     again = client.get(f"/api/streams/{frame['id']}", headers=coach.headers).json()
     assert again["clock_offset_s"] is None and again["sync_override"] is False
+
+
+def test_a_shared_filename_prefix_is_not_a_shared_clock(client, coach, synthetic):
+    """Three devices of one rider and trial, named `<rider>_<trial>_<device>.csv`, were taken
+    as one clock (quality 1.0, offset 0, method "reference" for all three). A shared clock
+    comes from the content (a `# device:` header, a logger's epoch), never from a name."""
+    folder, truth = synthetic
+    renamed = {
+        "crank_imu_Accelerometer.csv": "rider7_t3_crank.csv",
+        "frame_imu_Accelerometer.csv": "rider7_t3_frame.csv",
+        "crank_pm_torque.csv": "rider7_t3_power.csv",
+    }
+    trial_id = make_trial(client, coach)
+    ids = {}
+    for source, name in renamed.items():
+        r = upload(client, coach, trial_id, name, (folder / source).read_bytes())
+        assert r.status_code == 201, r.text
+        ids[name] = r.json()["id"]
+    report = client.post(f"/api/trials/{trial_id}/sync", headers=coach.headers).json()
+    assert report["reference_recording_id"] == ids["rider7_t3_crank.csv"]
+    streams = {s["recording_id"]: s for s in report["streams"]}
+    for name in ("rider7_t3_frame.csv", "rider7_t3_power.csv"):
+        s = streams[ids[name]]
+        method = (s["columns"].get("sync") or {}).get("method") if s.get("columns") else None
+        assert "same clock" not in str(method), (name, method)
+        if s["clock_offset_s"] is not None:  # measured: the device's own offset, not 0
+            device = {"rider7_t3_frame.csv": "frame_imu", "rider7_t3_power.csv": "crank_pm"}[name]
+            dev = truth["devices"][device]
+            assert abs(s["clock_offset_s"] - dev["offset_s"]) < 1.0 / dev["rate_hz"], name
+            assert s["sync_quality"] is None or s["sync_quality"] < 1.0
+        else:
+            assert name in report["unsynchronised_reasons"] or any(
+                name in k for k in report["unsynchronised_reasons"]
+            )

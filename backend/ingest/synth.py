@@ -388,7 +388,7 @@ def write_synthetic_trial(
             out / "crank_pm_reed.csv",
             "crank_reed",
             pd.DataFrame({"time_s": t_reed_dev[t_reed_dev >= 0]}),
-            {"reed_angle_deg": 90.0},
+            {"device": "synthetic 4iiii-style crank power meter", "reed_angle_deg": 90.0},
             float_format="%.7f",
         )
         truth["devices"]["crank_pm"]["reed_angle_deg"] = 90.0
@@ -501,7 +501,7 @@ def write_synthetic_trial(
             out / "ergometer_angle.csv",
             "ergometer_angle",
             pd.DataFrame({"time_s": te_dev[ok], "crank_angle_deg": 5.0 * k[keep][ok]}),
-            {"zero": "right crank at top dead centre"},
+            {"device": "synthetic SRM-style ergometer", "zero": "right crank at top dead centre"},
             float_format="%.4f",
         )
         truth["files"]["ergometer"] = ["ergometer_torque.csv", "ergometer_angle.csv"]

@@ -40,34 +40,54 @@ def _load(files_dir: Path, rec: Recording, streams: list[Stream]) -> ParsedRecor
     for s in streams:
         frame = pd.read_parquet(files_dir / s.storage_path)
         rate = measured_rate(frame[TIME].to_numpy()) if TIME in frame else None
-        data[s.name] = ParsedStream(s.name, frame, s.columns.get("nominal_rate_hz"), rate, s.kind)
+        data[s.name] = ParsedStream(
+            s.name,
+            frame,
+            s.columns.get("nominal_rate_hz"),
+            rate,
+            s.kind,
+            metadata=dict(s.columns.get("metadata") or {}),
+        )
     return ParsedRecording(
         rec.original_filename,
         rec.validation.get("format", ""),
         rec.device_kind,
         data,
+        metadata=dict(rec.validation.get("metadata") or {}),
         sha256=rec.sha256,
     )
 
 
-def _device_prefix(filename: str) -> str:
-    # Exports of one device share a prefix: "crank_imu_Gyroscope.csv", "crank_pm_reed.csv".
-    stem = Path(filename).stem
-    return stem.rsplit("_", 1)[0] if "_" in stem else stem
+def clock_identity(rec: ParsedRecording) -> tuple[str, str] | None:
+    """What a file's own content says about the clock that stamped it: the device its header
+    names (`# device: …`, docs/csv-schemas.md), or a logger's absolute start (MetaWear: the
+    epoch of its first sample, to the millisecond, shared by the sensors of one board).
+    None when nothing in the file ties it to another: its clock is measured. A filename is
+    never evidence ("rider1_trial3_crank.csv" and "rider1_trial3_power.csv" are two devices)."""
+    device = str(rec.metadata.get("device") or "").strip().lower()
+    if device:
+        return ("device", device)
+    epochs = {
+        round(float(st.metadata["start_epoch_s"]), 3)
+        for st in rec.streams.values()
+        if st.metadata.get("start_epoch_s") is not None
+    }
+    return ("epoch", f"{epochs.pop():.3f}") if len(epochs) == 1 else None
 
 
 def default_plan(recs: dict[int, ParsedRecording], names: dict[int, str]) -> SyncPlan:
-    """Reference = a crank accelerometer if any, else the first accelerometer; files sharing a
-    device prefix share a clock (owner: the member with an accelerometer, else the member
-    with crank-angle events: "ergometer_torque.csv" is timed by "ergometer_angle.csv")."""
+    """Reference = a crank accelerometer if any, else the first accelerometer; files whose
+    content names the same clock (`clock_identity`) share it (owner: the member with an
+    accelerometer, else the member with crank-angle events: an ergometer's torque file is
+    timed by its angle file of the same device); every other file's clock is measured."""
     with_acc = [k for k, r in recs.items() if accel_stream(r) is not None]
     if not with_acc:
         raise SyncError("no recording of this trial has an accelerometer to synchronise on")
     crank = [k for k in with_acc if "crank" in names[k].lower() and recs[k].device_kind == "imu"]
     reference = (crank or with_acc)[0]
-    groups: dict[str, list[int]] = {}
-    for k in recs:
-        groups.setdefault(_device_prefix(names[k]), []).append(k)
+    groups: dict[object, list[int]] = {}
+    for k, rec in recs.items():
+        groups.setdefault(clock_identity(rec) or ("own", k), []).append(k)
     same: dict[int, int] = {}
     for members in groups.values():
         owners = [k for k in members if k in with_acc] or [
@@ -75,7 +95,7 @@ def default_plan(recs: dict[int, ParsedRecording], names: dict[int, str]) -> Syn
         ]
         if owners and len(members) > 1:
             same.update({k: owners[0] for k in members if k != owners[0]})
-    group_of_ref = groups[_device_prefix(names[reference])]
+    group_of_ref = next(m for m in groups.values() if reference in m)
     gyro = next((k for k in group_of_ref if "gyroscope" in recs[k].streams), None)
     return SyncPlan(reference, same, gyro)
 
