@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 
 from backend.compare.service import compare
-from tests.test_recordings_api import make_trial
+from tests.test_recordings_api import ATHLETE, make_trial
 from tests.test_sync_api import synthetic, upload_trial  # noqa: F401 - fixture
 
 pytestmark = pytest.mark.usefixtures("synthetic")
@@ -135,6 +135,10 @@ def test_tracking_job_takes_its_measured_trial_from_the_synced_streams(
         assert r.status_code == 202, r.text
         data = r.json()["settings"]["trial"]
         assert r.json()["settings"]["hip_reference"] == "vertical"  # measured: thigh vs vertical
+        # no athlete_id: the trial's athlete is simulated, not the default 90 kg body
+        trial = c.get(f"/api/trials/{trial_id}", headers=coach.headers).json()
+        assert r.json()["athlete_id"] == trial["athlete_id"]
+        assert r.json()["settings"]["athlete"]["mass_kg"] == ATHLETE["mass_kg"] != 90.0
         c.post(f"/api/jobs/{r.json()['id']}/cancel", headers=coach.headers)
     t = np.asarray(data["t"])
     assert t[0] == 0 and 1.9 < t[-1] <= 2.0

@@ -46,8 +46,11 @@ def prepare(db: Session, user: User, body: Any, settings: Settings) -> Prepared:
     """Fill in what the job's athlete and trial supply, and check the result against the
     contract again (a stored athlete, the trial's signals). `body.settings` is already a
     validated contract model."""
-    athlete = _athlete(db, user, body.athlete_id)
     trial = get_owned(db, Trial, body.trial_id, user) if body.trial_id is not None else None
+    if body.athlete_id is None and trial is not None and _may_take_athlete(body):
+        # a trial's simulation is of the trial's athlete unless the submitter says otherwise
+        body = body.model_copy(update={"athlete_id": trial.athlete_id})
+    athlete = _athlete(db, user, body.athlete_id)
     if body.kind == SWEEP:
         return _prepare_sweep(body, athlete)
     s = body.settings
@@ -57,6 +60,12 @@ def prepare(db: Session, user: User, body: Any, settings: Settings) -> Prepared:
     if body.kind == "ergometer-tracking":
         s = _with_trial(db, s, given, trial, settings)
     return Prepared(body, s.model_dump(mode="json"))
+
+
+def _may_take_athlete(body: Any) -> bool:
+    """True when the body's settings leave the athlete to the job (no settings.athlete)."""
+    settings = getattr(body, "settings", None)
+    return body.kind in SIMULATIONS and "athlete" not in getattr(settings, "model_fields_set", ())
 
 
 def _athlete(db: Session, user: User, athlete_id: int | None) -> dict[str, Any] | None:
