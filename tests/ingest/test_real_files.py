@@ -300,3 +300,16 @@ def test_real_crank_and_frame_imus_sync_consistently(real_dir):
     assert a.quality > 0.3 and b.quality > 0.3
     assert abs(a.offset_s + b.offset_s) < dt
     assert abs(sync_by_accel(c, f, highpass_hz=10.0, max_lag_s=10).offset_s - a.offset_s) < dt
+
+
+def test_a_wattbike_export_with_an_index_column_is_read_the_same(real_dir, tmp_path):
+    """Some Wattbike exports put a row `Index` column first: refused as unrecognised before."""
+    source = real_dir / "goldencheetah/wattbike_20110430.txt"
+    lines = source.read_text().splitlines()
+    indexed = ["Index\t" + lines[0]] + [f"{i}\t{row}" for i, row in enumerate(lines[1:], 1)]
+    path = tmp_path / "wattbike_indexed.txt"
+    path.write_text("\r\n".join(indexed) + "\r\n")
+    plain, with_index = read_recording(source), read_recording(path)
+    assert with_index.format == plain.format == "wattbike_txt"
+    a, b = plain.stream("record").data, with_index.stream("record").data
+    pd.testing.assert_frame_equal(a, b[a.columns])

@@ -58,7 +58,13 @@ def wattbike_time(
 
 
 def _sniff_wattbike(head: bytes, filename: str) -> bool:
-    return first_line(head).startswith("Elapsed time total [s]\tCadence")
+    # Wattbike Expert exports start with the clock; others put a row "Index" column first
+    columns = first_line(head).split("\t")
+    return columns[:2] == ["Elapsed time total [s]", "Cadence [1/min]"] or columns[:3] == [
+        "Index",
+        "Elapsed time total [s]",
+        "Cadence [1/min]",
+    ]
 
 
 def _read_wattbike(data: bytes, file: str) -> ParsedRecording:
