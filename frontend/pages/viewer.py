@@ -61,17 +61,6 @@ def _name(job: Job) -> str:
     return f"#{job.id} {job.kind}"
 
 
-def view_of(
-    db: DB, user: User, settings, job_id: int, ghost: bool, align: Align, others: list[int]
-) -> View:  # noqa: ANN001
-    _, folder = result_folder(db, job_id, user, settings)
-    extra = []
-    for other in others[:2]:
-        _, f = result_folder(db, other, user, settings)
-        extra.append((f, _name(db.get(Job, other))))
-    return View(folder, _name(db.get(Job, job_id)), tuple(extra), ghost, align)
-
-
 def _answer(build, *args):  # noqa: ANN001, ANN002, ANN202
     try:
         return build(*args)
@@ -82,8 +71,7 @@ def _answer(build, *args):  # noqa: ANN001, ANN002, ANN202
 Others = Annotated[list[int], Query(alias="with")]
 
 
-@router.get("/results/{job_id}/recording.viser")
-def recording(
+def requested_view(
     job_id: int,
     user: RecordingUser,
     db: DB,
@@ -91,23 +79,27 @@ def recording(
     ghost: bool = True,
     align: Align = "time",
     others: Others = [],  # noqa: B006 - FastAPI reads the default, never mutates it
-) -> FileResponse:
-    view = view_of(db, user, settings, job_id, ghost, align, others)
+) -> View:
+    """The view a recording request asks for: the result, up to two others, the ghost."""
+    _, folder = result_folder(db, job_id, user, settings)
+    extra = []
+    for other in others[:2]:
+        _, f = result_folder(db, other, user, settings)
+        extra.append((f, _name(db.get(Job, other))))
+    return View(folder, _name(db.get(Job, job_id)), tuple(extra), ghost, align)
+
+
+RequestedView = Annotated[View, Depends(requested_view)]
+
+
+@router.get("/results/{job_id}/recording.viser")
+def recording(job_id: int, view: RequestedView) -> FileResponse:
     path = _answer(recording_file, view)
     return FileResponse(path, media_type="application/octet-stream")
 
 
 @router.get("/results/{job_id}/viewer.html")
-def standalone(
-    job_id: int,
-    user: RecordingUser,
-    db: DB,
-    settings: AppSettings,
-    ghost: bool = True,
-    align: Align = "time",
-    others: Others = [],  # noqa: B006
-) -> Response:
-    view = view_of(db, user, settings, job_id, ghost, align, others)
+def standalone(job_id: int, view: RequestedView) -> Response:
     html = _answer(standalone_html, view)
     name = f"startlab-result-{job_id}.html"
     return Response(

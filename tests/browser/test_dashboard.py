@@ -26,11 +26,8 @@ def wait_for_demo_fit(page, server: Server) -> None:  # noqa: ANN001
     """On the simulations list until the demo tracking fit has succeeded."""
     page.goto(server.url + "/jobs")
     deadline = server.started + 600
-    while (
-        page.locator("a:has-text('ergometer-tracking')").count() == 0
-        or "succeeded"
-        not in page.locator("tr:has(a:has-text('ergometer-tracking')) .status").inner_text()
-    ):
+    demo = page.locator("tr:has(a:has-text('ergometer-tracking'))").last  # the oldest one
+    while demo.count() == 0 or "succeeded" not in demo.locator(".status").inner_text():
         assert time.monotonic() < deadline, "the demo tracking fit did not finish"
         time.sleep(2)
         page.reload()
@@ -43,7 +40,7 @@ def test_first_look_shows_the_demo_result(server: Server, desktop: Watched):
     log_in(desktop, server)
     page = desktop.page
     wait_for_demo_fit(page, server)
-    page.click("tr:has(a:has-text('ergometer-tracking')) a >> nth=0")
+    page.locator("tr:has(a:has-text('ergometer-tracking'))").last.locator("a").first.click()
     page.click("#open-result")
     page.wait_for_selector("#comparison-table tbody tr")
     print(f"demo result shown {time.monotonic() - server.started:.1f} s after `startlab up`")
