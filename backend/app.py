@@ -16,6 +16,7 @@ from backend.compare.router import router as compare
 from backend.db.migrate import ensure_schema
 from backend.health.router import router as health
 from backend.http import errors
+from backend.http.headers import SecurityHeaders
 from backend.jobs.router import router as jobs
 from backend.recordings.router import router as recordings
 from backend.results.router import router as results
@@ -44,6 +45,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         version=__version__,
         description="Sprint-cycling trials, optimal-control simulations and comparisons.",
         lifespan=lifespan,
+        docs_url=None,  # served by frontend.install with local assets (no CDN)
+        redoc_url=None,
     )
     app.state.settings = settings
     app.state.celery = make_celery(settings)
@@ -52,5 +55,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.include_router(router)
 
     frontend.install(app)
+    app.add_middleware(SecurityHeaders)
 
     return app

@@ -29,7 +29,7 @@ import httpx
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from tests.browser.conftest import CHROMIUM, CHROMIUM_FLAGS  # noqa: E402
+from tests.browser.conftest import CHROMIUM, CHROMIUM_FLAGS, wait_until  # noqa: E402
 from tests.test_up import CRED_LINE, URL_LINE, Up  # noqa: E402
 
 DEVICES = ("crank_imu", "crank_pm", "goniometer")
@@ -113,7 +113,7 @@ def time_page(page, url: str, runs: int) -> list[float]:  # noqa: ANN001
     for _ in range(runs):
         t0 = time.perf_counter()
         page.goto(url)
-        page.wait_for_function(DRAWN, timeout=60_000, polling=20)
+        wait_until(page, DRAWN, timeout_s=60, every_s=0.02)
         out.append(time.perf_counter() - t0)
     return out
 

@@ -15,6 +15,7 @@ def install(app: FastAPI) -> None:
     from frontend.web import PLOTLY_URL, STATIC_DIR, plotly_js
 
     app.add_api_route(PLOTLY_URL, plotly_js, include_in_schema=False)
+    _api_docs(app)
     app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
     for module in (login, athletes, trials, jobs, results, viewer):
         app.include_router(module.router)
@@ -24,6 +25,42 @@ def install(app: FastAPI) -> None:
         if request.headers.get("HX-Request"):
             return Response(status_code=401, headers={"HX-Redirect": exc.next_url})
         return RedirectResponse(exc.next_url, status_code=303)
+
+
+def _api_docs(app: FastAPI) -> None:
+    """/docs (Swagger UI) and /redoc from vendored files: they work with no internet."""
+    from fastapi.openapi.docs import (
+        get_redoc_html,
+        get_swagger_ui_html,
+        get_swagger_ui_oauth2_redirect_html,
+    )
+
+    vendor = "/static/vendor"
+
+    def docs() -> Response:
+        return get_swagger_ui_html(
+            openapi_url=app.openapi_url,
+            title=f"{app.title} - docs",
+            oauth2_redirect_url="/docs/oauth2-redirect",
+            swagger_js_url=f"{vendor}/swagger-ui-5.36.0/swagger-ui-bundle.js",
+            swagger_css_url=f"{vendor}/swagger-ui-5.36.0/swagger-ui.css",
+            swagger_favicon_url="/static/favicon.svg",
+        )
+
+    def redoc() -> Response:
+        return get_redoc_html(
+            openapi_url=app.openapi_url,
+            title=f"{app.title} - ReDoc",
+            redoc_js_url=f"{vendor}/redoc-2.5.4.standalone.js",
+            redoc_favicon_url="/static/favicon.svg",
+            with_google_fonts=False,
+        )
+
+    app.add_api_route("/docs", docs, include_in_schema=False)
+    app.add_api_route(
+        "/docs/oauth2-redirect", get_swagger_ui_oauth2_redirect_html, include_in_schema=False
+    )
+    app.add_api_route("/redoc", redoc, include_in_schema=False)
 
 
 def error_page(request: Request, status: int, title: str, detail: str) -> Response:

@@ -31,6 +31,8 @@ def test_the_wheel_holds_the_pages_and_the_migrations(tmp_path):
         "frontend/templates/partials/sync_panel.html",
         "frontend/static/plots.js",
         "frontend/static/viewer_sync.js",
+        "frontend/static/controls.js",
+        "frontend/static/vendor/swagger-ui-5.36.0/swagger-ui-bundle.js",
         "frontend/static/vendor/htmx-2.0.11.min.js",
         "frontend/static/vendor/plotly-basic-3.7.0.min.js",
         "frontend/static/style.css",

@@ -11,7 +11,7 @@ from sqlalchemy import select
 
 from backend.db.models import Recording, Stream, Trial
 from backend.http.deps import DB, AppSettings, CurrentUser, get_owned, scoped
-from backend.http.downloads import attachment, table_response
+from backend.http.downloads import attachment, safe_filename, table_response
 from backend.recordings import service
 from backend.recordings.schemas import RecordingOut, StreamOut
 
@@ -72,10 +72,13 @@ def download_raw(
     recording_id: int, user: CurrentUser, db: DB, settings: AppSettings
 ) -> FileResponse:
     rec = get_owned(db, Recording, recording_id, user)
+    # the bytes as uploaded, never rendered: not the type the uploader claimed (text/html,
+    # image/svg+xml would run in StartLab's origin), an attachment with a plain name
     return FileResponse(
         settings.files_dir / rec.storage_path,
-        filename=rec.original_filename,
-        media_type=rec.content_type,
+        filename=safe_filename(rec.original_filename),
+        media_type="application/octet-stream",
+        content_disposition_type="attachment",
     )
 
 

@@ -97,10 +97,23 @@ class Watched:
 
     def draw_all_plots(self) -> None:
         self.page.evaluate("() => window.startlabDrawAll && window.startlabDrawAll()")
-        self.page.wait_for_function(
-            "() => [...document.querySelectorAll('.plot')].every(p => p.dataset.traces)",
-            timeout=30_000,
+        wait_until(
+            self.page, "() => [...document.querySelectorAll('.plot')].every(p => p.dataset.traces)"
         )
+
+
+def wait_until(page, predicate: str, timeout_s: float = 30.0, every_s: float = 0.05):  # noqa: ANN001, ANN201
+    """Poll a JavaScript function until it returns a truthy value, and return it. Playwright's
+    wait_for_function evaluates its predicate with eval inside the page, which the pages'
+    Content-Security-Policy (rightly) forbids; page.evaluate runs outside the page's CSP."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        value = page.evaluate(predicate)
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout_s} s waiting for {predicate}")
+        time.sleep(every_s)
 
 
 def _watch(page, name: str) -> Watched:  # noqa: ANN001
@@ -173,4 +186,4 @@ def synthetic_trial_files(tmp_path: Path, seed: int, scenario: str = "ergometer"
     return sorted(p for p in tmp_path.iterdir() if p.name.startswith(keep))
 
 
-__all__ = ["DESKTOP", "TABLET", "Server", "Watched", "log_in", "open_page"]
+__all__ = ["DESKTOP", "TABLET", "Server", "Watched", "log_in", "open_page", "wait_until"]

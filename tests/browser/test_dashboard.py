@@ -19,6 +19,7 @@ from tests.browser.conftest import (
     log_in,
     open_page,
     synthetic_trial_files,
+    wait_until,
 )
 
 
@@ -76,8 +77,8 @@ def _walk(w: Watched, server: Server, tmp_path, seed: int) -> None:  # noqa: ANN
     # upload a multi-device trial at once: one row per file with what was read
     files = synthetic_trial_files(tmp_path, seed)
     page.set_input_files("#file-input", [str(f) for f in files])
-    page.wait_for_function(
-        f"document.querySelectorAll('#recordings tbody tr').length == {len(files)}"
+    wait_until(
+        page, f"() => document.querySelectorAll('#recordings tbody tr').length == {len(files)}"
     )
     rows = page.locator("#recordings tbody tr")
     for i, f in enumerate(files):
@@ -315,7 +316,7 @@ def test_the_viewer_plays_the_result_beside_the_plots(server: Server, desktop: W
     page.locator("#viewer").scroll_into_view_if_needed()
     # from the start: seek to 0 (the player pauses there), then play
     viewer_time = "() => window.startlabViewer.playerTime(document.getElementById('viewer'))"
-    page.wait_for_function(viewer_time.replace("=> ", "=> null !== "))
+    wait_until(page, viewer_time.replace("=> ", "=> null !== "), timeout_s=60)
     page.evaluate("() => window.startlabViewer.seek(document.getElementById('viewer'), 0)")
     frame.locator("button:has(.tabler-icon-player-play-filled)").click()
     first_time, first_shot = page.evaluate(viewer_time), canvas.screenshot()
@@ -327,9 +328,7 @@ def test_the_viewer_plays_the_result_beside_the_plots(server: Server, desktop: W
     assert blue > 200 and red > 100, (blue, red)
     # the cursor of the plots vs time follows the viewer's time
     desktop.draw_all_plots()
-    page.wait_for_function(
-        "() => document.querySelector('#result-plots .plot[data-cursor]') !== null"
-    )
+    wait_until(page, "() => document.querySelector('#result-plots .plot[data-cursor]') !== null")
     # clicking a plot vs time seeks the viewer there (the player pauses at that instant)
     plot = page.locator("#result-plots .plot[data-cursor]").first
     plot.scroll_into_view_if_needed()
@@ -346,7 +345,7 @@ def test_the_viewer_plays_the_result_beside_the_plots(server: Server, desktop: W
     desktop.shot("viewer")
     # the same crank angle instead of the same time; a download that plays offline
     page.select_option("select[name=align]", "crank")
-    page.click("#viewer-options button[type=submit]")
+    page.wait_for_url("**align=crank**")
     _viewer_frame(page)
     with page.expect_download() as download:
         page.click("text=Download as HTML")
