@@ -130,3 +130,95 @@ def test_admin_adds_coaches_to_their_own_team_only(client, coach, deployment):
     assert dup.status_code == 409
     login = client.post("/api/auth/login", json={"email": email, "password": "long-enough-1"})
     assert login.status_code == 200
+
+
+def _client_from(app, address: str):  # noqa: ANN001, ANN202
+    from fastapi.testclient import TestClient
+
+    return TestClient(app, client=(address, 40000))
+
+
+def test_repeated_failed_logins_are_refused_for_a_while(app, coach):
+    """50 wrong passwords in 15 s, then the right one worked. Now: 10 failures per account
+    (from any address) or per address (for any account) within 15 min answer 429 with
+    Retry-After, the right password included."""
+    with _client_from(app, "198.51.100.7") as c:
+        for _ in range(10):
+            r = c.post("/api/auth/login", json={"email": coach.email, "password": "not-this-one!"})
+            assert r.status_code == 401
+        right = {"email": coach.email, "password": coach.password}
+        locked = c.post("/api/auth/login", json=right)
+        assert locked.status_code == 429
+        assert 0 < int(locked.headers["retry-after"]) <= 15 * 60
+    with _client_from(app, "198.51.100.8") as c:  # the account, from elsewhere
+        assert c.post("/api/auth/login", json=right).status_code == 429
+    with _client_from(app, "198.51.100.9") as c:  # one address trying many accounts
+        for k in range(10):
+            c.post(
+                "/api/auth/login", json={"email": f"x{k}@example.org", "password": "guess-123456"}
+            )
+        r = c.post("/api/auth/login", json={"email": "other@example.org", "password": "x" * 12})
+        assert r.status_code == 429
+
+
+def test_an_unknown_email_costs_a_password_check(client, coach, monkeypatch):
+    """A known email answered in 200 ms, an unknown one in 3 ms: emails could be enumerated.
+    Now both verify a password hash (the same argon2id work)."""
+    from backend.auth import passwords
+
+    calls = []
+    real = passwords._hasher
+
+    class Counting:
+        def verify(self, h, p):  # noqa: ANN001, ANN202
+            calls.append(h)
+            return real.verify(h, p)
+
+    monkeypatch.setattr(passwords, "_hasher", Counting())
+    for email in (coach.email, "nobody-here@example.org"):
+        r = client.post("/api/auth/login", json={"email": email, "password": "wrong-password"})
+        assert r.status_code == 401 and r.json()["detail"] == "Wrong email or password."
+    assert len(calls) == 2  # one verification each, known or not
+
+
+def test_weak_passwords_are_refused_with_the_reason(client, coach, deployment):
+    from backend.db.engine import session_scope
+    from backend.db.models import Role, User
+
+    with session_scope(deployment.effective_database_url) as db:
+        db.get(User, client.get("/api/me", headers=coach.headers).json()["id"]).role = Role.admin
+    email = f"new-{coach.team_id}@example.org"
+    for weak, why in [
+        ("12345678", "at least 12"),
+        (" " * 12, "different characters"),
+        ("aaaaaaaaaaaa", "different characters"),
+        (f"new-{coach.team_id}-secret", "email"),
+    ]:
+        r = client.post(
+            "/api/team/users", headers=coach.headers, json={"email": email, "password": weak}
+        )
+        assert r.status_code == 422, (weak, r.status_code)
+        assert why in r.text, (weak, r.text)
+    ok = client.post(
+        "/api/team/users",
+        headers=coach.headers,
+        json={"email": email, "password": "tandem-velodrome-9"},
+    )
+    assert ok.status_code == 201, ok.text
+
+
+def test_logout_revokes_the_login_token_at_once(client, coach):
+    assert client.post("/api/auth/logout", headers=coach.headers).status_code == 204
+    assert client.get("/api/me", headers=coach.headers).status_code == 401
+
+
+def test_an_email_of_another_team_is_not_revealed(client, coach, other_coach, deployment):
+    from backend.db.engine import session_scope
+    from backend.db.models import Role, User
+
+    with session_scope(deployment.effective_database_url) as db:
+        db.get(User, client.get("/api/me", headers=coach.headers).json()["id"]).role = Role.admin
+    body = {"email": other_coach.email, "password": "tandem-velodrome-9"}
+    r = client.post("/api/team/users", headers=coach.headers, json=body)
+    assert r.status_code == 409
+    assert other_coach.email not in r.text and "exist" not in r.text

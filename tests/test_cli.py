@@ -69,7 +69,7 @@ def test_user_create_rejects_short_password_and_bad_role(deployment):
         "T",
         STARTLAB_PASSWORD="short",
     )
-    assert r.returncode == 2 and "at least 8" in r.stderr
+    assert r.returncode == 2 and "at least 12" in r.stderr
     r = startlab(
         deployment,
         "user",

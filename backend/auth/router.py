@@ -3,7 +3,7 @@ coaches (admins add coaches; nobody sees another team)."""
 
 from __future__ import annotations
 
-from fastapi import APIRouter, HTTPException, status
+from fastapi import APIRouter, HTTPException, Request, status
 from sqlalchemy import select
 
 from backend.auth.schemas import (
@@ -16,7 +16,7 @@ from backend.auth.schemas import (
     TokenOut,
     UserOut,
 )
-from backend.auth.service import authenticate, start_session
+from backend.auth.service import TooManyAttempts, end_session, log_in, start_session
 from backend.auth.tokens import issue_token
 from backend.auth.users import create_user
 from backend.db.models import ApiToken, Role, Team, TokenKind, User
@@ -27,13 +27,36 @@ router = APIRouter(prefix="/api", tags=["auth"])
 team_router = APIRouter(prefix="/api/team", tags=["teams and coaches"])
 
 
-@router.post("/auth/login", response_model=TokenOut)
-def login(body: LoginIn, db: DB, settings: AppSettings) -> TokenOut:
-    user = authenticate(db, body.email, body.password)
+def client_address(request: Request) -> str:
+    return request.client.host if request.client else "unknown"
+
+
+@router.post(
+    "/auth/login",
+    response_model=TokenOut,
+    responses={
+        401: {"description": "wrong email or password"},
+        429: {"description": "too many failed logins"},
+    },
+)
+def login(body: LoginIn, request: Request, db: DB, settings: AppSettings) -> TokenOut:
+    try:
+        user = log_in(db, settings, body.email, body.password, client_address(request))
+    except TooManyAttempts as exc:
+        raise HTTPException(
+            429, str(exc), headers={"Retry-After": str(exc.retry_after_s)}
+        ) from None
     if user is None:
         raise HTTPException(401, "Wrong email or password.", headers={"WWW-Authenticate": "Bearer"})
     token, row = start_session(db, user, settings)
     return TokenOut(access_token=token, expires_at=row.expires_at)
+
+
+@router.post("/auth/logout", status_code=status.HTTP_204_NO_CONTENT)
+def logout(request: Request, user: CurrentUser, db: DB, settings: AppSettings) -> None:
+    """Revoke the token this request carries, at once (a login token or an API token)."""
+    token = request.headers.get("authorization", "").removeprefix("Bearer ").strip()
+    end_session(db, token, settings)
 
 
 @router.get("/me", response_model=UserOut)
@@ -75,7 +98,8 @@ def add_coach(body: CoachIn, user: CurrentUser, db: DB) -> User:
     if user.role is not Role.admin:
         raise HTTPException(403, "only a team admin can add coaches")
     if db.scalar(select(User).where(User.email == body.email.strip().lower())) is not None:
-        raise ApiProblem(409, "User exists", f"a user with email {body.email} already exists")
+        # the same answer whichever team holds the address: no account lookup across teams
+        raise ApiProblem(409, "Email not available", "this email cannot be used for a new coach")
     try:
         return create_user(
             db, db.get(Team, user.team_id), body.email, body.password, body.name, body.role

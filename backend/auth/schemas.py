@@ -51,5 +51,5 @@ class TeamOut(RowOut):
 class CoachIn(Body):
     email: str = Field(examples=["coach@team.org"])
     name: str = ""
-    password: str = Field(min_length=8)
+    password: str = Field(min_length=12, description="at least 12 characters, not the email")
     role: Role = Role.coach

@@ -27,7 +27,11 @@ def create_user(
     if db.scalar(select(User).where(User.email == email)) is not None:
         raise ValueError(f"a user with email {email} already exists")
     user = User(
-        team_id=team.id, email=email, name=name, role=role, password_hash=hash_password(password)
+        team_id=team.id,
+        email=email,
+        name=name,
+        role=role,
+        password_hash=hash_password(password, email),
     )
     db.add(user)
     db.flush()

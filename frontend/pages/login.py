@@ -8,7 +8,8 @@ from typing import Annotated
 from fastapi import APIRouter, Form, Request
 from fastapi.responses import RedirectResponse, Response
 
-from backend.auth.service import authenticate, end_session, start_session
+from backend.auth.router import client_address
+from backend.auth.service import TooManyAttempts, end_session, log_in, start_session
 from backend.http.deps import DB, AppSettings
 from frontend.session import PageUser, session_token, set_session_cookie
 from frontend.web import render
@@ -35,17 +36,24 @@ def login(
     password: Annotated[str, Form()],
     next: Annotated[str, Form()] = "/",  # noqa: A002
 ) -> Response:
-    user = authenticate(db, email, password)
+    try:
+        user = log_in(db, settings, email, password, client_address(request))
+        status, message, headers = 401, "Wrong email or password.", {}
+    except TooManyAttempts as exc:
+        user, message = None, f"Too many failed logins: {exc}."
+        status, headers = 429, {"Retry-After": str(exc.retry_after_s)}
     if user is None:
-        return render(
+        page = render(
             request,
             "login.html",
-            status_code=401,
+            status_code=status,
             next=_safe_next(next),
             email=email,
-            message="Wrong email or password.",
+            message=message,
             user=None,
         )
+        page.headers.update(headers)
+        return page
     token, _ = start_session(db, user, settings)
     response = RedirectResponse(_safe_next(next), status_code=303)
     hours = timedelta(hours=settings.session_token_hours)

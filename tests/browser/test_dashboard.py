@@ -203,12 +203,12 @@ def test_another_teams_coach_gets_404_on_every_page(server: Server, browser):  #
         "rival@other.team",
         "--team",
         "Rival Team",
-        STARTLAB_PASSWORD="rival-password-1",
+        STARTLAB_PASSWORD="other-team-pass-7",
     )
     w = open_page(browser, "rival", DESKTOP)
     w.allowed.add("/")  # every refusal here is expected
     try:
-        log_in(w, server, "rival@other.team", "rival-password-1")
+        log_in(w, server, "rival@other.team", "other-team-pass-7")
         urls = [
             "/athletes/1",
             "/athletes/1/edit",
