@@ -164,43 +164,99 @@ def test_killed_worker_job_taken_over_by_another_worker_once(isolated, coach, tm
             stop_process_group(second)
 
 
-def test_a_solve_failing_during_shutdown_is_left_for_the_next_worker(
+def test_a_solve_interrupted_by_shutdown_is_left_for_the_next_worker(
     deployment, coach, monkeypatch
 ):
-    """`startlab up` stops the worker's process group: a solve's gcc dies and the solve
-    raises. That is the shutdown, not the job: it stays running (its lease goes stale and
-    the next worker takes it), not `failed` with a compiler error."""
+    """`startlab up` stops the worker's process group: that is the shutdown, not the job. The
+    solve's child is stopped and the job stays running (its lease goes stale and the next
+    worker takes it), not `failed` with a compiler error as it was."""
+    import threading
+    import time as _time
+
     from backend.db.models import Job, JobStatus
     from backend.jobs.lifecycle import create as create_job
     from worker.jobs import runner
 
-    def compiler_killed(raw, progress, out_dir):  # noqa: ANN001, ANN202
-        runner.STOPPING.set()  # what the SIGTERM handler does
-        raise RuntimeError("shell_compiler.cpp:231: Compilation failed.")
+    def long_build(raw, progress, out_dir):  # noqa: ANN001, ANN202
+        _time.sleep(60)
 
-    monkeypatch.setitem(runner.HANDLERS, "nlp-demo", compiler_killed)
+    monkeypatch.setitem(runner.HANDLERS, "nlp-demo", long_build)
     with session_scope(deployment.effective_database_url) as db:
         jid = create_job(
             db, team_id=coach.team_id, created_by=None, kind="nlp-demo", settings={}
         ).id
+    threading.Timer(1.0, runner.STOPPING.set).start()  # what the SIGTERM handler does
+    t0 = _time.monotonic()
     try:
         runner.run_job(jid, deployment)
     finally:
         runner.STOPPING.clear()
+    assert _time.monotonic() - t0 < 20  # not the 60 s of the build
     with session_scope(deployment.effective_database_url) as db:
         job = db.get(Job, jid)
         assert job.status is JobStatus.running and job.error is None
-    # without a shutdown the same error fails the job, with the reason
-    monkeypatch.setitem(
-        runner.HANDLERS, "nlp-demo", lambda *a: (_ for _ in ()).throw(RuntimeError("boom"))
-    )
+
+    # without a shutdown a failing solve fails the job, with its reason
+    def boom(raw, progress, out_dir):  # noqa: ANN001, ANN202
+        raise RuntimeError("boom")
+
+    monkeypatch.setitem(runner.HANDLERS, "nlp-demo", boom)
     with session_scope(deployment.effective_database_url) as db:
         jid2 = create_job(
             db, team_id=coach.team_id, created_by=None, kind="nlp-demo", settings={}
         ).id
     runner.run_job(jid2, deployment)
     with session_scope(deployment.effective_database_url) as db:
-        assert db.get(Job, jid2).status is JobStatus.failed
+        job = db.get(Job, jid2)
+        assert job.status is JobStatus.failed and job.error == "RuntimeError: boom"
+
+
+def test_a_long_build_renews_the_lease_and_runs_once(deployment, coach, monkeypatch):
+    """A build that holds the GIL (CasADi and gcc do) starved the heartbeat thread of its
+    process: the reaper called the job orphaned and re-sent it while it ran. The solve now
+    runs in a child; the watching process renews the lease throughout."""
+    import threading
+    import time as _time
+
+    from backend.db.models import Job, JobStatus
+    from backend.jobs.lifecycle import create as create_job
+    from worker.jobs import runner
+    from worker.jobs.lease import orphaned_jobs
+
+    def gil_holding_build(raw, progress, out_dir):  # noqa: ANN001, ANN202
+        import sys
+
+        sys.setswitchinterval(30.0)  # this process's threads wait for the loop
+        end = _time.monotonic() + 2.5 * deployment.job_stale_after_s
+        while _time.monotonic() < end:
+            pass
+        return {"ok": True}
+
+    monkeypatch.setitem(runner.HANDLERS, "nlp-demo", gil_holding_build)
+    with session_scope(deployment.effective_database_url) as db:
+        jid = create_job(
+            db, team_id=coach.team_id, created_by=None, kind="nlp-demo", settings={}
+        ).id
+    seen_orphaned, done = [], threading.Event()
+
+    def watch() -> None:
+        while not done.wait(0.3):
+            with session_scope(deployment.effective_database_url) as db:
+                ids = [j.id for j in orphaned_jobs(db, deployment.job_stale_after_s)]
+            seen_orphaned.extend(i for i in ids if i == jid)
+
+    watcher = threading.Thread(target=watch)
+    watcher.start()
+    try:
+        runner.run_job(jid, deployment)
+    finally:
+        done.set()
+        watcher.join()
+    assert seen_orphaned == []
+    with session_scope(deployment.effective_database_url) as db:
+        job = db.get(Job, jid)
+        assert job.status is JobStatus.succeeded and job.attempts == 1
+    assert result_rows(deployment, jid) == 1
 
 
 def test_the_stop_signal_is_noted_and_passed_on():
@@ -219,3 +275,23 @@ def test_the_stop_signal_is_noted_and_passed_on():
         signal.signal(signal.SIGTERM, before)
         signal.signal(signal.SIGINT, signal.default_int_handler)
         runner.STOPPING.clear()
+
+
+def test_a_team_has_at_most_its_quota_of_active_jobs(coach, deployment):
+    """One team cannot fill the queue: past TEAM_MAX_ACTIVE_JOBS queued or running jobs a
+    submission is refused (429, nothing stored); another team still submits."""
+    from fastapi.testclient import TestClient
+
+    from backend.app import create_app
+    from tests.conftest import TeamUser
+
+    small = deployment.model_copy(update={"team_max_active_jobs": 2, "queue": "nobody-listens"})
+    with TestClient(create_app(small)) as c:
+        body = {"kind": "nlp-demo", "settings": {"size": 2}}
+        ids = [c.post("/api/jobs", json=body, headers=coach.headers).json()["id"] for _ in range(2)]
+        r = c.post("/api/jobs", json=body, headers=coach.headers)
+        assert r.status_code == 429 and "at most 2" in r.json()["detail"]
+        other = TeamUser(c, small, "other")
+        assert c.post("/api/jobs", json=body, headers=other.headers).status_code == 202
+        c.post(f"/api/jobs/{ids[0]}/cancel", headers=coach.headers)  # room again
+        assert c.post("/api/jobs", json=body, headers=coach.headers).status_code == 202

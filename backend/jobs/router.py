@@ -41,6 +41,7 @@ def submit_job(
         if existing is not None:
             response.status_code = status.HTTP_200_OK
             return _out(db, existing)
+    service.check_quota(db, user, settings)
     job, runnable = service.create_rows(db, user, prepared)
     winner = service.commit_once(db, user.team_id, body.idempotency_key)
     if winner is not None:

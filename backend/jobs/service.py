@@ -11,7 +11,7 @@ from typing import Any
 
 from celery import Celery
 from pydantic import BaseModel, ValidationError
-from sqlalchemy import select
+from sqlalchemy import func, select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
@@ -144,6 +144,28 @@ def _expand(sweep: SweepSettings) -> list[tuple[dict, BaseModel]]:
         raise invalid_request(exc, ["settings", "base"], "Invalid job settings") from exc
     except ValueError as exc:
         raise ApiProblem(422, "Invalid job settings", f"settings.grid: {exc}") from exc
+
+
+def check_quota(db: Session, user: User, settings: Settings) -> None:
+    """At most TEAM_MAX_ACTIVE_JOBS queued or running jobs per team (a sweep counts once):
+    one team cannot fill the queue for the others (429, nothing stored)."""
+    active = db.scalar(
+        select(func.count())
+        .select_from(Job)
+        .where(
+            Job.team_id == user.team_id,
+            Job.parent_id.is_(None),
+            Job.status.in_((JobStatus.queued, JobStatus.running)),
+        )
+    )
+    limit = settings.team_max_active_jobs
+    if active >= limit:
+        raise ApiProblem(
+            429,
+            "Too many jobs",
+            f"your team has {active} simulations queued or running (at most {limit}); "
+            "wait for one to finish or cancel one",
+        )
 
 
 def create_rows(db: Session, user: User, p: Prepared) -> tuple[Job, list[Job]]:

@@ -148,6 +148,7 @@ async def submit(request: Request, user: PageUser, db: DB, settings: AppSettings
         return _page(request, db, user, kind, of, fields, messages=loose, **ctx)
     try:
         prepared = service.prepare(db, user, job_in, settings)
+        service.check_quota(db, user, settings)
     except ApiProblem as exc:
         fill(fields, form)
         return _page(request, db, user, kind, of, fields, messages=[str(exc.detail)], **ctx)

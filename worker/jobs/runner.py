@@ -24,6 +24,7 @@ from backend.jobs.lifecycle import add_event
 from backend.settings import Settings
 from backend.storage import result_dir
 from worker.jobs.handlers import HANDLERS, Cancelled
+from worker.jobs.isolate import SolveFailed, WorkerStopping, run_isolated
 from worker.jobs.lease import Claim, claim, heartbeat, holds, identity
 
 log = logging.getLogger(__name__)
@@ -139,10 +140,30 @@ def run_job(job_id: int, settings: Settings) -> None:
     out_dir = result_dir(settings.files_dir, c.team_id, job_id)
     with _Lease(url, job_id, me, settings.job_heartbeat_s) as lease:
         progress = _progress_writer(url, job_id, lease)
+
+        def should_stop() -> BaseException | None:
+            if STOPPING.is_set():
+                return WorkerStopping("the worker is stopping")
+            try:
+                lease.check()
+            except (Cancelled, LeaseLost) as exc:
+                return exc
+            return None
+
         try:
             if handler is None:
                 raise RuntimeError(f"this worker has no handler for job kind {c.kind!r}")
-            summary = handler(c.settings or {}, progress, out_dir)
+            summary = run_isolated(
+                handler,
+                c.settings or {},
+                out_dir,
+                progress,
+                should_stop,
+                settings.job_memory_limit_bytes,
+            )
+        except WorkerStopping:
+            log.warning("job %s interrupted by the worker's shutdown: left for the next", job_id)
+            return
         except LeaseLost:
             log.warning("job %s: lease lost to another worker; discarding this run", job_id)
             return
@@ -159,7 +180,8 @@ def run_job(job_id: int, settings: Settings) -> None:
                 )
                 return
             log.info("job %s failed: %s", job_id, exc, exc_info=log.isEnabledFor(10))
-            _finish(url, job_id, me, JobStatus.failed, f"{type(exc).__name__}: {exc}")
+            error = str(exc) if isinstance(exc, SolveFailed) else f"{type(exc).__name__}: {exc}"
+            _finish(url, job_id, me, JobStatus.failed, error)
             _complete_parent(url, job_id)
             return
     with session_scope(url) as db:
