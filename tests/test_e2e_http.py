@@ -94,11 +94,11 @@ def _login(url: str, creds, env) -> dict[str, str]:  # noqa: ANN001
                 "admin",
             ],
             cwd=REPO,
-            env={**env, "STARTLAB_PASSWORD": "coach-password"},
+            env={**env, "STARTLAB_PASSWORD": "track-sprint-2026"},
             check=True,
             capture_output=True,
         )
-        creds = ("coach@team.org", "coach-password")
+        creds = ("coach@team.org", "track-sprint-2026")
     r = httpx.post(url + "api/auth/login", json={"email": creds[0], "password": creds[1]})
     assert r.status_code == 200, r.text
     return {"Authorization": f"Bearer {r.json()['access_token']}"}
