@@ -77,9 +77,9 @@ def test_a_solve_over_its_memory_limit_fails_with_the_reason(tmp_path):
 
 def test_a_solver_process_that_dies_is_reported_not_waited_for(tmp_path):
     def crash(raw, progress, out_dir):  # noqa: ANN001, ANN202
-        os.kill(os.getpid(), signal.SIGSEGV)
+        os.kill(os.getpid(), signal.SIGKILL)  # as the kernel does to a process out of memory
 
-    with pytest.raises(SolveFailed, match="signal 11"):
+    with pytest.raises(SolveFailed, match="signal 9"):
         run_isolated(crash, {}, tmp_path, lambda d: None, lambda: None, None)
 
 

@@ -1,9 +1,10 @@
 // The adapter between viser's playback client (same-origin iframe) and the result page's
-// plots: a cursor on every plot vs time follows the viewer's time, and clicking such a plot
-// seeks the viewer. viser's player has no public API for either, so this module is the one
-// place that knows its page (viser pinned exactly, ==1.1.1, in pyproject.toml): the time is
-// the playback slider's aria-valuenow, and a seek types the time into the player's time
-// field as a user would. tests/browser/test_viewer.py checks both against the real client.
+// plots: a cursor on every plot follows the viewer's time (on a plot vs crank angle, at the
+// angle its twin plot vs time reaches then), and clicking a plot vs time seeks the viewer.
+// viser's player has no public API for either, so this module is the one place that knows
+// its page (viser pinned exactly, ==1.1.1, in pyproject.toml): the time is the playback
+// slider's aria-valuenow, and a seek types the time into the player's time field as a user
+// would. tests/browser/test_dashboard.py::test_the_viewer_* checks both on the real client.
 "use strict";
 
 const SLIDER = ".mantine-Slider-root [role=slider]";
@@ -39,10 +40,34 @@ export function seek(frame, t) {
   return true;
 }
 
+const xTitle = (el) => el.layout?.xaxis?.title?.text ?? "";
+const subject = (el) => (el.layout?.title?.text ?? "").split(" vs ")[0];
+
 function timePlots(container) {
-  return [...container.querySelectorAll(".plot")].filter(
-    (el) => el.layout && /\(s\)$/.test(el.layout.xaxis?.title?.text ?? ""),
-  );
+  return [...container.querySelectorAll(".plot")].filter((el) => /\(s\)$/.test(xTitle(el)));
+}
+
+// plots vs crank angle, each with its twin vs time (same signal, same samples)
+function anglePlots(container, byTime) {
+  const twins = new Map(byTime.map((el) => [subject(el), el]));
+  return [...container.querySelectorAll(".plot")]
+    .filter((el) => /\(rev\)$/.test(xTitle(el)) && twins.has(subject(el)))
+    .map((el) => [el, twins.get(subject(el))]);
+}
+
+/** The crank angle travelled at time t, read off a pair of twin plots' first traces. */
+function angleAt(angleEl, timeEl, t) {
+  const tx = timeEl.data?.[0]?.x, ax = angleEl.data?.[0]?.x;
+  if (!tx || !ax || tx.length !== ax.length || tx.length < 2) return null;
+  let lo = 0, hi = tx.length - 1;
+  if (t <= tx[lo]) return ax[lo];
+  if (t >= tx[hi]) return ax[hi];
+  while (hi - lo > 1) {
+    const mid = (lo + hi) >> 1;
+    if (tx[mid] <= t) lo = mid; else hi = mid;
+  }
+  const w = (t - tx[lo]) / (tx[hi] - tx[lo] || 1);
+  return ax[lo] + w * (ax[hi] - ax[lo]);
 }
 
 function onScreen(el) {
@@ -50,14 +75,14 @@ function onScreen(el) {
   return r.bottom > 0 && r.top < window.innerHeight;
 }
 
-function moveCursor(el, t) {
+function moveCursor(el, x) {
   const others = (el.layout.shapes || []).filter((s) => s.name !== CURSOR);
   const cursor = {
-    name: CURSOR, type: "line", xref: "x", yref: "paper", x0: t, x1: t, y0: 0, y1: 1,
+    name: CURSOR, type: "line", xref: "x", yref: "paper", x0: x, x1: x, y0: 0, y1: 1,
     line: { color: "#555", width: 1 },
   };
   window.Plotly.relayout(el, { shapes: [...others, cursor] });
-  el.dataset.cursor = t.toFixed(3);
+  el.dataset.cursor = x.toFixed(3);
 }
 
 function timeAt(el, ev) {
@@ -87,6 +112,10 @@ export function follow(frame, container, every = 150) {
     if (t === null || t === shown) return;
     shown = t;
     plots.filter(onScreen).forEach((el) => moveCursor(el, t));
+    for (const [el, twin] of anglePlots(container, plots)) {
+      const a = onScreen(el) ? angleAt(el, twin, t) : null;
+      if (a !== null) moveCursor(el, a);
+    }
     frame.dataset.time = t.toFixed(3);
   }, every);
 }

@@ -319,16 +319,24 @@ def test_the_viewer_plays_the_result_beside_the_plots(server: Server, desktop: W
     wait_until(page, viewer_time.replace("=> ", "=> null !== "), timeout_s=60)
     page.evaluate("() => window.startlabViewer.seek(document.getElementById('viewer'), 0)")
     frame.locator("button:has(.tabler-icon-player-play-filled)").click()
-    first_time, first_shot = page.evaluate(viewer_time), canvas.screenshot()
+    first_time = page.evaluate(viewer_time)  # the time first: a screenshot can take a second
+    page.wait_for_timeout(300)
+    assert page.evaluate(viewer_time) > first_time + 0.1, "the time readout does not advance"
+    first_shot = canvas.screenshot()
     page.wait_for_timeout(300)
     assert canvas.screenshot() != first_shot, "the scene does not move"
-    assert page.evaluate(viewer_time) > first_time + 0.1, "the time readout does not advance"
     readout = frame.locator("input[inputmode=decimal]")  # the player's time field
     blue, red = figure_pixels(canvas.screenshot())
     assert blue > 200 and red > 100, (blue, red)
     # the cursor of the plots vs time follows the viewer's time
     desktop.draw_all_plots()
     wait_until(page, "() => document.querySelector('#result-plots .plot[data-cursor]') !== null")
+    # ... also on the plots vs crank angle (at the angle of that instant)
+    wait_until(
+        page,
+        "() => [...document.querySelectorAll('#result-plots .plot[data-cursor]')]"
+        ".some(p => p.layout.xaxis.title.text.endsWith('(rev)'))",
+    )
     # clicking a plot vs time seeks the viewer there (the player pauses at that instant)
     plot = page.locator("#result-plots .plot[data-cursor]").first
     plot.scroll_into_view_if_needed()
