@@ -29,50 +29,72 @@ from tests.test_up import CRED_LINE, URL_LINE, Up  # noqa: E402
 SKIP = {("POST", "/api/auth/logout")}
 
 
+def _checks() -> tuple:
+    from schemathesis.checks import not_a_server_error
+    from schemathesis.specs.openapi.checks import (
+        content_type_conformance,
+        response_schema_conformance,
+        status_code_conformance,
+    )
+
+    return (
+        not_a_server_error,
+        status_code_conformance,
+        content_type_conformance,
+        response_schema_conformance,
+    )
+
+
 def fuzz(url: str, token: str, per_operation: int, seed: int) -> dict:
     import hypothesis
     import schemathesis
     from hypothesis import HealthCheck, Phase, given
 
-    schema = schemathesis.from_uri(f"{url}/openapi.json", base_url=url)
+    # FastAPI writes OpenAPI 3.1; schemathesis 3 reads it as 3.0 (what it fully supports)
+    schema = schemathesis.from_uri(f"{url}/openapi.json", base_url=url, force_schema_version="30")
     headers = {"Authorization": f"Bearer {token}"}
     statuses: collections.Counter = collections.Counter()
     errors: list[str] = []
     mismatches: collections.Counter = collections.Counter()
     sent = [0]
+    checks = _checks()
     for result in schema.get_all_operations():
         op = result.ok()
         if (op.method.upper(), op.path) in SKIP:
             continue
-
-        @hypothesis.settings(
+        name = f"{op.method.upper()} {op.path}"
+        check = _checker(name, headers, checks, sent, statuses, errors, mismatches)
+        settings = hypothesis.settings(
             max_examples=per_operation,
             deadline=None,
-            derandomize=False,
             database=None,
             phases=[Phase.generate],
             suppress_health_check=list(HealthCheck),
         )
-        @hypothesis.seed(seed)
-        @given(case=op.as_strategy())
-        def run(case, op=op) -> None:  # noqa: ANN001
-            response = case.call(headers=headers, timeout=60)
-            sent[0] += 1
-            statuses[f"{response.status_code // 100}xx"] += 1
-            if response.status_code >= 500:
-                errors.append(f"{op.method.upper()} {op.path} -> {response.status_code}")
-            try:
-                case.validate_response(response)
-            except Exception as exc:  # noqa: BLE001 - counted, not fatal
-                first = (
-                    str(exc).strip().splitlines()[0][:90]
-                    if str(exc).strip()
-                    else type(exc).__name__
-                )
-                mismatches[f"{op.method.upper()} {op.path}: {first}"] += 1
-
-        run()
+        hypothesis.seed(seed)(settings(given(case=op.as_strategy())(check)))()
     return {"sent": sent[0], "statuses": statuses, "errors": errors, "mismatches": mismatches}
+
+
+def _checker(name, headers, checks, sent, statuses, errors, mismatches):  # noqa: ANN001, ANN202
+    """The test body for one operation: send the case, count its answer."""
+
+    def check(case) -> None:  # noqa: ANN001
+        response = case.call(headers=headers, timeout=60)
+        sent[0] += 1
+        statuses[f"{response.status_code // 100}xx"] += 1
+        if response.status_code >= 500:
+            errors.append(f"{name} -> {response.status_code}")
+            if sum(e.startswith(name) for e in errors) == 1:  # how to send it again
+                print(f"5xx: {case.as_curl_command()}", file=sys.stderr)
+        try:  # every check but ignored_auth (it re-sends with our token; tests/test_auth.py
+            # checks every route refuses a request without one)
+            case.validate_response(response, checks=checks)
+        except Exception as exc:  # noqa: BLE001 - counted, not fatal
+            text = str(exc).strip()
+            first = text.splitlines()[0][:90] if text else type(exc).__name__
+            mismatches[f"{name}: {first}"] += 1
+
+    return check
 
 
 def main() -> None:

@@ -8,10 +8,37 @@ from typing import Any
 from fastapi import FastAPI, HTTPException, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, Response
-from pydantic import ValidationError
+from pydantic import BaseModel, ConfigDict, ValidationError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 PROBLEM_JSON = "application/problem+json"
+
+
+class Problem(BaseModel):
+    """RFC 9457 problem details; refusals of a request body add `errors` (field, message)."""
+
+    model_config = ConfigDict(extra="allow")
+    type: str = "about:blank"
+    title: str
+    status: int
+    detail: str = ""
+
+
+_PROBLEM_SCHEMA = {"schema": {"$ref": "#/components/schemas/Problem"}}
+# the errors any API route may answer, documented once for all (app.include_router)
+ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
+    status: {"model": Problem, "description": text, "content": {PROBLEM_JSON: _PROBLEM_SCHEMA}}
+    for status, text in {
+        400: "bad request",
+        401: "no valid token",
+        403: "not allowed for this role",
+        404: "not found, or another team's",
+        409: "conflicts with the current state",
+        413: "upload over the size limit",
+        422: "invalid request: the problem names each field",
+        429: "too many requests (failed logins, the team's job quota)",
+    }.items()
+}
 
 
 def problem(
