@@ -74,8 +74,8 @@ def scoped(model: type[T], user: User) -> Select[tuple[T]]:
 def get_owned(db: Session, model: type[T], obj_id: int, user: User) -> T:
     """One row of the caller's team, else 404 (another team's rows are indistinguishable
     from missing ones, so ids leak nothing)."""
-    # an id no database integer can hold (SQLite and PostgreSQL: 64-bit) names no row
-    fits = -(2**63) <= obj_id < 2**63
+    # an id the id columns cannot hold (PostgreSQL INTEGER: 32-bit) names no row
+    fits = -(2**31) <= obj_id < 2**31
     row = db.scalar(scoped(model, user).where(model.id == obj_id)) if fits else None
     if row is None:
         raise HTTPException(404, f"{model.__name__.lower()} {obj_id} not found")
