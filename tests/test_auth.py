@@ -222,3 +222,46 @@ def test_an_email_of_another_team_is_not_revealed(client, coach, other_coach, de
     r = client.post("/api/team/users", headers=coach.headers, json=body)
     assert r.status_code == 409
     assert other_coach.email not in r.text and "exist" not in r.text
+
+
+def test_a_team_admin_changes_roles_and_removes_access(client, coach, other_coach, deployment):
+    from backend.db.engine import session_scope
+    from backend.db.models import Role, User
+
+    me = client.get("/api/me", headers=coach.headers).json()["id"]
+    with session_scope(deployment.effective_database_url) as db:
+        db.get(User, me).role = Role.admin
+    email = f"member-{coach.team_id}@example.org"
+    body = {"email": email, "password": "tandem-velodrome-9"}
+    member = client.post("/api/team/users", headers=coach.headers, json=body).json()
+    token = client.post("/api/auth/login", json={"email": email, "password": body["password"]})
+    member_headers = {"Authorization": f"Bearer {token.json()['access_token']}"}
+    url = f"/api/team/users/{member['id']}"
+    r = client.patch(url, headers=coach.headers, json={"role": "admin"})
+    assert r.status_code == 200 and r.json()["role"] == "admin"
+    r = client.patch(url, headers=coach.headers, json={"is_active": False})
+    assert r.status_code == 200 and r.json()["is_active"] is False
+    assert client.get("/api/me", headers=member_headers).status_code == 401  # at once
+    assert (
+        client.post(
+            "/api/auth/login", json={"email": email, "password": body["password"]}
+        ).status_code
+        == 401
+    )
+    # not one's own account, not another team's member, not as a plain coach
+    assert (
+        client.patch(
+            f"/api/team/users/{me}", headers=coach.headers, json={"role": "coach"}
+        ).status_code
+        == 409
+    )
+    rival = client.get("/api/me", headers=other_coach.headers).json()["id"]
+    assert (
+        client.patch(
+            f"/api/team/users/{rival}", headers=coach.headers, json={"is_active": False}
+        ).status_code
+        == 404
+    )
+    assert (
+        client.patch(url, headers=other_coach.headers, json={"is_active": True}).status_code == 403
+    )

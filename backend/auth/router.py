@@ -12,6 +12,7 @@ from backend.auth.schemas import (
     ApiTokenOut,
     CoachIn,
     LoginIn,
+    MemberIn,
     TeamOut,
     TokenOut,
     UserOut,
@@ -106,3 +107,19 @@ def add_coach(body: CoachIn, user: CurrentUser, db: DB) -> User:
         )
     except ValueError as exc:
         raise ApiProblem(422, "Invalid user", str(exc)) from None
+
+
+@team_router.patch("/users/{user_id}", response_model=UserOut)
+def change_member(user_id: int, body: MemberIn, user: CurrentUser, db: DB) -> User:
+    """A team admin changes a member's role or access; nobody changes their own (so a team
+    always keeps the admin who does it)."""
+    if user.role is not Role.admin:
+        raise HTTPException(403, "only a team admin can change members")
+    member = get_owned(db, User, user_id, user)
+    if member.id == user.id:
+        raise ApiProblem(409, "Own account", "ask another admin to change your own role or access")
+    if body.role is not None:
+        member.role = body.role
+    if body.is_active is not None:
+        member.is_active = body.is_active
+    return member

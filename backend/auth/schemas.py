@@ -41,6 +41,15 @@ class UserOut(RowOut):
     name: str
     role: Role
     team_id: int
+    is_active: bool = True
+
+
+class MemberIn(Body):
+    """What a team admin may change of a member: the role, or access (inactive: no login,
+    every token refused at once)."""
+
+    role: Role | None = None
+    is_active: bool | None = None
 
 
 class TeamOut(RowOut):
