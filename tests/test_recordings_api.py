@@ -188,3 +188,23 @@ def test_a_file_shared_by_two_trials_is_kept_once_and_each_trial_has_it(client, 
         client.delete(f"/api/recordings/{b.json()['id']}", headers=coach.headers).status_code == 204
     )
     assert len(stored_files(deployment)) < len(before)  # the raw file went with the last one
+
+
+def test_merged_duplicate_timestamps_are_reported_with_the_upload(client, coach):
+    """A TCX (or FIT) record repeated at a lap was merged without a word; the upload's
+    validation report now says how many and why."""
+    source = REAL / "goldencheetah/activity_769724425.tcx"
+    text = source.read_text()
+    start = text.index("<Trackpoint>")
+    end = text.index("</Trackpoint>", start) + len("</Trackpoint>")
+    repeated = text[:end] + text[start:end] + text[start:end] + text[end:]  # twice more
+    trial_id = make_trial(client, coach)
+
+    def merged(name: str, data: bytes) -> int:
+        r = upload(client, coach, trial_id, name, data)
+        assert r.status_code == 201, r.text
+        said = [w for w in r.json()["validation"]["warnings"] if "repeated" in w]
+        return int(said[0].split()[1]) if said else 0
+
+    in_the_file = merged("ride.tcx", source.read_bytes())  # the export repeats some itself
+    assert merged("ride_with_lap.tcx", repeated.encode()) == in_the_file + 2

@@ -37,6 +37,21 @@ class Duplicate(Exception):
     existing: Recording
 
 
+def _merge_warnings(rec: ParsedRecording) -> list[str]:
+    """What a reader merged (parsed.merge_duplicate_times), in words for the upload's row."""
+    out = []
+    for s in rec.streams.values():
+        n = int(s.metadata.get("merged_duplicate_times") or 0)
+        if n:
+            records, were = ("records", "were") if n > 1 else ("record", "was")
+            out.append(
+                f"{s.name}: {n} {records} repeated an earlier timestamp and {were} merged into "
+                "it (later non-missing values kept; head units re-write a record at a lap or "
+                "a resume)"
+            )
+    return out
+
+
 def validation_report(rec: ParsedRecording) -> dict[str, Any]:
     return {
         "format": rec.format,
@@ -55,7 +70,7 @@ def validation_report(rec: ParsedRecording) -> dict[str, Any]:
             }
             for s in rec.streams.values()
         ],
-        "warnings": list(rec.metadata.get("warnings", [])),
+        "warnings": [*rec.metadata.get("warnings", []), *_merge_warnings(rec)],
         # Header facts later steps need (reed angle, goniometer joint map, device ids ...).
         "metadata": json_safe(rec.metadata),
     }

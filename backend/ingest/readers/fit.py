@@ -135,7 +135,7 @@ def _read(data: bytes, file: str) -> ParsedRecording:
     gaps = [(float(t[i]), float(dt[i])) for i in np.flatnonzero(dt > 5 * max(med, 1.0))]
     out = out.dropna(axis=1, how="all")
     stream = make_stream(
-        "record", out, nominal_rate_hz=None, gaps=gaps, merged_duplicate_timestamps=n_dup
+        "record", out, nominal_rate_hz=None, gaps=gaps, merged_duplicate_times=n_dup
     )
     start = ts.iloc[0].isoformat()
     return ParsedRecording(
