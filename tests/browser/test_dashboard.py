@@ -327,7 +327,9 @@ def test_the_viewer_plays_the_result_beside_the_plots(server: Server, desktop: W
     assert canvas.screenshot() != first_shot, "the scene does not move"
     readout = frame.locator("input[inputmode=decimal]")  # the player's time field
     blue, red = figure_pixels(canvas.screenshot())
-    assert blue > 200 and red > 100, (blue, red)
+    # hundreds of the simulation's pixels; the ghost's red is drawn too (how much of it shows
+    # depends on the pose: it overlaps the simulation where the fit is close)
+    assert blue > 200 and red > 20, (blue, red)
     # the cursor of the plots vs time follows the viewer's time
     desktop.draw_all_plots()
     wait_until(page, "() => document.querySelector('#result-plots .plot[data-cursor]') !== null")
