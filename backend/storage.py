@@ -47,6 +47,11 @@ def result_dir(files_dir: Path, team_id: int, job_id: int) -> Path:
     return files_dir / "results" / str(team_id) / str(job_id)
 
 
+def solution_store_dir(files_dir: Path, team_id: int) -> Path:
+    """The team's solved meshes, which warm-start its later jobs (worker/problems/store.py)."""
+    return files_dir / "solutions" / str(team_id)
+
+
 def _derived(
     files_dir: Path,
     team_id: int,

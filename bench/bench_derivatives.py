@@ -53,8 +53,8 @@ def as_scipy(m: ca.DM) -> sparse.csc_matrix:
     return sparse.csc_matrix((np.asarray(m.nonzeros()), (rows, cols)), shape=m.shape)
 
 
-def timed_calls(solver: ca.Function, w0: np.ndarray, n_g: int, repeat: int) -> dict:
-    args = {"x": w0, "p": [], "lam_f": 1.0, "lam_g": np.full(n_g, 0.1)}
+def timed_calls(solver: ca.Function, w0: np.ndarray, p: np.ndarray, n_g: int, repeat: int) -> dict:
+    args = {"x": w0, "p": p, "lam_f": 1.0, "lam_g": np.full(n_g, 0.1)}
     out = {}
     for name in FUNCTIONS:
         f = solver.get_function(name)
@@ -77,7 +77,7 @@ def run_variant(variant: str, built, mesh, repeat: int) -> dict:
         with compiled.build_directory(jit):
             tr = trmod.Transcription(built.ocp, mesh, jit=jit)
             if variant == "whole-nlp-jit":
-                nlp = {"x": tr.w, "f": tr.f, "g": tr.g}
+                nlp = {"x": tr.w, "p": tr.c, "f": tr.f, "g": tr.g}
                 opts = {
                     "print_time": False,
                     "expand": False,
@@ -93,7 +93,7 @@ def run_variant(variant: str, built, mesh, repeat: int) -> dict:
         trmod.derivative_options = original
     build = time.perf_counter() - t
     w0, _ = initial_vector(tr, built.guess)
-    return {"build": build, **timed_calls(solver, w0, len(tr.lbg), repeat)}
+    return {"build": build, **timed_calls(solver, w0, tr.p_values, len(tr.lbg), repeat)}
 
 
 def main() -> None:

@@ -43,7 +43,7 @@ def comparison(
     """Simulation vs a synchronised trial on total crank angle: R per signal (eq. 4.1) in the
     layout of thesis Tables 4.1/4.2/5.1, 5-degree bin means (Fig. 4.11), L/R asymmetry."""
     trial = get_owned(db, Trial, trial_id, user)
-    result, folder = result_folder(db, job_id, user, settings)
+    _, folder = result_folder(db, job_id, user, settings)
     simulated = trajectory_frame(folder, None)
     try:
         measured = measured_signals(db, trial, settings.files_dir)
@@ -52,6 +52,6 @@ def comparison(
     # A tracking fit of this very trial follows its measured crank angle from wherever the
     # fitted window starts: compare at equal angle, not from both first angles.
     job = get_owned(db, Job, job_id, user)
-    fit_of_trial = result.kind == "ergometer-tracking" and job.trial_id == trial_id
+    fit_of_trial = job.kind == "ergometer-tracking" and job.trial_id == trial_id
     out = compare(measured, simulated, same_crank_angle=fit_of_trial)
     return {"job_id": job_id, "trial_id": trial_id, "same_crank_angle": fit_of_trial, **out}

@@ -16,28 +16,46 @@ from sqlalchemy import select
 from backend.db.models import Job, Result
 from backend.http.deps import DB, AppSettings, CurrentUser, get_owned
 from backend.http.downloads import attachment, table_response
-from backend.results.service import PHASE_FILE, result_folder, trajectory_frame
+from backend.results.service import (
+    PHASE_FILE,
+    preliminary_folder,
+    result_folder,
+    trajectory_frame,
+)
 
 router = APIRouter(prefix="/api/jobs", tags=["results"])
 
 
 @router.get("/{job_id}/result")
 def get_result(job_id: int, user: CurrentUser, db: DB, settings: AppSettings) -> dict[str, Any]:
-    """Summary, metadata (settings, code version, convergence report) and available phases."""
+    """Summary, metadata (settings, code version, convergence report) and available phases.
+    While a simulation refines its mesh, its first mesh's answer: `preliminary` true (the
+    files and trajectory routes serve it too); the final answer replaces it."""
     job = get_owned(db, Job, job_id, user)
     result = db.scalar(select(Result).where(Result.job_id == job.id))
-    if result is None:
+    folder = None
+    if result is not None:
+        out: dict[str, Any] = {
+            "job_id": job.id,
+            "kind": result.kind,
+            "preliminary": False,
+            "summary": result.summary,
+            "created_at": result.created_at.isoformat(),
+        }
+        folder = settings.files_dir / result.storage_path if result.storage_path else None
+    elif (folder := preliminary_folder(settings, job)) is not None:
+        meta = json.loads((folder / "problem.json").read_text())
+        out = {
+            "job_id": job.id,
+            "kind": job.kind,
+            "preliminary": True,
+            "summary": meta["summary"],
+            "created_at": None,
+        }
+    else:
         raise HTTPException(404, f"job {job_id} has no result (status {job.status.value})")
-    out: dict[str, Any] = {
-        "job_id": job.id,
-        "kind": result.kind,
-        "summary": result.summary,
-        "created_at": result.created_at.isoformat(),
-        "files": [],
-        "phases": [],
-    }
-    if result.storage_path:
-        folder = settings.files_dir / result.storage_path
+    out.update(files=[], phases=[])
+    if folder is not None:
         out["files"] = sorted(p.name for p in folder.iterdir() if p.is_file())
         out["phases"] = [m["phase"] for n in out["files"] if (m := PHASE_FILE.match(n))]
         meta = folder / "metadata.json"

@@ -13,14 +13,28 @@ from sqlalchemy.orm import Session
 from backend.db.models import Job, Result, User
 from backend.http.deps import get_owned
 from backend.settings import Settings
+from backend.storage import result_dir
+from worker.problems.contract import PRELIMINARY_DIR
 
 PHASE_FILE = re.compile(r"^trajectory_(?P<phase>[A-Za-z0-9_-]+)\.parquet$")
 
 
-def result_folder(db: Session, job_id: int, user: User, settings: Settings) -> tuple[Result, Path]:
+def preliminary_folder(settings: Settings, job: Job) -> Path | None:
+    """A running simulation's first-mesh answer (worker/problems/entry.py), if it exists."""
+    folder = result_dir(settings.files_dir, job.team_id, job.id) / PRELIMINARY_DIR
+    return folder if (folder / "problem.json").is_file() else None
+
+
+def result_folder(
+    db: Session, job_id: int, user: User, settings: Settings
+) -> tuple[Result | None, Path]:
+    """The result row and folder of a job; (None, folder) for a running job's preliminary
+    answer."""
     job = get_owned(db, Job, job_id, user)
     result = db.scalar(select(Result).where(Result.job_id == job.id))
     if result is None:
+        if (folder := preliminary_folder(settings, job)) is not None:
+            return None, folder
         raise HTTPException(404, f"job {job_id} has no result (status {job.status.value})")
     if not result.storage_path:
         raise HTTPException(404, f"job {job_id}'s result has no stored trajectories")

@@ -92,12 +92,12 @@ def test_hessian_sparsity_is_exact_and_graph_size_mesh_independent(scheme):
     for n in (10, 40):
         tr = Transcription(pr.pendulum_dae(), n, scheme)
         # The NLP is a fixed handful of MX nodes whatever the mesh (mapped SX inside).
-        sizes.append(ca.Function("g", [tr.w], [tr.f, tr.g]).n_nodes())
+        sizes.append(ca.Function("g", [tr.w, tr.c], [tr.f, tr.g]).n_nodes())
     assert sizes[0] == sizes[1]
     H = IpoptSolver(tr).solver.get_function("nlp_hess_l").sparsity_out(0)
     # Reference: Hessian of the fully expanded SX Lagrangian (structural zeros removed).
     w = ca.SX.sym("w", tr.n_w)
-    f, g = ca.Function("nlp", [tr.w], [tr.f, tr.g]).expand()(w)
+    f, g = ca.Function("nlp", [tr.w, tr.c], [tr.f, tr.g]).expand()(w, tr.p_values)
     lam = ca.SX.sym("lam", g.numel())
     ref = ca.triu(ca.hessian(f + ca.dot(lam, g), w)[0]).sparsity()
     assert H.nnz() == ref.nnz()

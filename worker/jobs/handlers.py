@@ -80,9 +80,12 @@ def nlp_demo(raw: dict[str, Any], progress: Progress, out_dir: Path) -> dict[str
 
 
 def problem_handler(kind: str) -> Handler:
-    """The thesis simulations (worker/problems): result saved as Parquet + JSON in out_dir."""
+    """The thesis simulations (worker/problems): result saved as Parquet + JSON in out_dir;
+    store_dir: the team's solution store (worker/problems/store.py)."""
 
-    def handle(raw: dict[str, Any], progress: Progress, out_dir: Path) -> dict[str, Any]:
+    def handle(
+        raw: dict[str, Any], progress: Progress, out_dir: Path, store_dir: Path | None = None
+    ) -> dict[str, Any]:
         from worker.problems.entry import run_problem
 
         if out_dir.exists():  # a previous, interrupted attempt of this job
@@ -92,7 +95,7 @@ def problem_handler(kind: str) -> Handler:
         def report(info: dict[str, Any]) -> None:
             progress({"stage": "solving", **info})
 
-        summary = run_problem(kind, raw, report, out_dir)
+        summary = run_problem(kind, raw, report, out_dir, store_dir)
         if not summary.get("success"):
             raise JobFailed(
                 f"the solver did not converge: {summary.get('status')} after "

@@ -13,6 +13,7 @@ import signal
 import threading
 import time
 from collections.abc import Callable
+from functools import partial
 from typing import Any
 
 from sqlalchemy import select
@@ -22,10 +23,11 @@ from backend.db.models import Job, JobStatus, Result
 from backend.jobs import lifecycle
 from backend.jobs.lifecycle import add_event
 from backend.settings import Settings
-from backend.storage import result_dir
+from backend.storage import result_dir, solution_store_dir
 from worker.jobs.handlers import HANDLERS, Cancelled
 from worker.jobs.isolate import SolveFailed, WorkerStopping, run_isolated
 from worker.jobs.lease import Claim, claim, heartbeat, holds, identity
+from worker.problems.contract import SIMULATIONS
 
 log = logging.getLogger(__name__)
 PROGRESS_MIN_INTERVAL_S = 0.5  # IPOPT reports every iteration; the database needs far fewer
@@ -137,6 +139,8 @@ def run_job(job_id: int, settings: Settings) -> None:
         raise Busy(f"job {job_id} is held by a live worker")
 
     handler = HANDLERS.get(c.kind)
+    if handler is not None and c.kind in SIMULATIONS:
+        handler = partial(handler, store_dir=solution_store_dir(settings.files_dir, c.team_id))
     out_dir = result_dir(settings.files_dir, c.team_id, job_id)
     with _Lease(url, job_id, me, settings.job_heartbeat_s) as lease:
         progress = _progress_writer(url, job_id, lease)

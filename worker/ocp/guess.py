@@ -31,6 +31,9 @@ class Guess:
     p: Mapping[str, float] | np.ndarray | None = None
     lam_x: np.ndarray | None = None
     lam_g: np.ndarray | None = None
+    # A stored NLP solution {signature, w, lam_x, lam_g} (scaled, as IPOPT returned it) of an
+    # NLP with the same layout (transcription.nlp_signature): used as is, bounds clipped.
+    nlp: dict | None = None
     # Exact continuous solution to sample (set by `from_solution`); takes precedence.
     sampler: object | None = None
 
@@ -56,6 +59,10 @@ def generated_phase(ph: Phase, tau: np.ndarray) -> np.ndarray:
 def initial_vector(tr: Transcription, guess: Guess | None) -> tuple[np.ndarray, dict]:
     """Scaled NLP start point and optional multipliers {lam_x0, lam_g0}."""
     guess = guess or Guess()
+    stored = guess.nlp
+    if stored is not None and stored.get("signature") == tr.signature:
+        w0 = np.clip(np.asarray(stored["w"], float), tr.lbw, tr.ubw)
+        return w0, {"lam_x0": stored["lam_x"], "lam_g0": stored["lam_g"]}
     ocp: OCP = tr.ocp
     if guess.p is None:
         p = ocp.p0

@@ -108,10 +108,18 @@ class IterationCallback(ca.Callback):
     (live during the solve) and returns 1 to make IPOPT stop (User_Requested_Stop)."""
 
     def __init__(
-        self, nx: int, ng: int, user: ProgressCallback, mesh_index: int, n_int: int, f_scale: float
+        self,
+        nx: int,
+        ng: int,
+        user: ProgressCallback,
+        mesh_index: int,
+        n_int: int,
+        f_scale: float,
+        n_p: int = 0,
     ):
         ca.Callback.__init__(self)
         self.nx, self.ng, self.user, self.f_scale = nx, ng, user, f_scale
+        self.n_p = n_p
         self.mesh_index, self.n_int = mesh_index, n_int
         self.solver: ca.Function | None = None
         self.cancelled = False
@@ -138,6 +146,8 @@ class IterationCallback(ca.Callback):
             return ca.Sparsity.dense(self.nx)
         if n in ("g", "lam_g"):
             return ca.Sparsity.dense(self.ng)
+        if n == "lam_p":
+            return ca.Sparsity.dense(self.n_p)
         return ca.Sparsity(0, 0)
 
     def eval(self, arg):
@@ -185,7 +195,7 @@ class IpoptSolver:
     ) -> None:
         t = time.perf_counter()
         self.tr, self.options = tr, options or IpoptOptions()
-        nlp = {"x": tr.w, "f": tr.f, "g": tr.g}
+        nlp = {"x": tr.w, "p": tr.c, "f": tr.f, "g": tr.g}
         # expand=False: the graph is MX over mapped SX functions; expanding it whole would make
         # memory grow with the mesh (ocp README, "Measured").
         opts = {"print_time": False, "expand": False, **self.options.casadi_options()}
@@ -193,7 +203,13 @@ class IpoptSolver:
         if callback is not None:
             n_int = sum(lay.n_intervals for lay in tr.layouts)
             self.cb = IterationCallback(
-                tr.n_w, len(tr.lbg), callback, mesh_index, n_int, tr.ocp.objective_scale
+                tr.n_w,
+                len(tr.lbg),
+                callback,
+                mesh_index,
+                n_int,
+                tr.ocp.objective_scale,
+                n_p=len(tr.p_values),
             )
             opts["iteration_callback"] = self.cb
         self.solver = ca.nlpsol("startlab_nlp", "ipopt", nlp, opts)
@@ -205,6 +221,7 @@ class IpoptSolver:
         lam = lam or {}
         args = {
             "x0": w0,
+            "p": self.tr.p_values,
             "lbx": self.tr.lbw,
             "ubx": self.tr.ubw,
             "lbg": self.tr.lbg,

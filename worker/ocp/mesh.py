@@ -109,6 +109,16 @@ class RefinementHooks:
     def building(self, mesh_index: int, n_intervals: int) -> None:
         """Called before each mesh's NLP is built (a first build may compile C for a minute)."""
 
+    def start(self, mesh_index: int, ocp: OCP, mesh, start: Guess | None) -> Guess | None:
+        """The start of a mesh: by default `start` (the stage's guess on the first mesh, the
+        previous mesh's solution after it); a problem may return a stored solution of the
+        same NLP instead (Guess.nlp, worker/problems/store.py)."""
+        return start
+
+    def solved(self, mesh_index: int, solution: Solution, record: dict) -> None:
+        """Called with each mesh's solution and its report record (as in `convergence`)
+        before the convergence test (e.g. to keep it, or to publish a preliminary answer)."""
+
 
 class DualBlowupGuard:
     """Iteration callback part: False (stop) once the dual infeasibility has stayed above
@@ -177,7 +187,7 @@ def solve_refined(
         mesh = hooks.mesh(settings.mesh * 2**k)
         n_int = {ph.name: _n_intervals(mesh, ph.name) for ph in stage.ocp.phases}
         hooks.building(k, sum(n_int.values()))
-        start = stage.guess if prev is None else prev.to_guess()
+        start = hooks.start(k, stage.ocp, mesh, stage.guess if prev is None else prev.to_guess())
         solution, guard_note, t_lost = _solve_guarded(
             stage.ocp, mesh, start, settings, callback, k, saved_settings
         )
@@ -205,8 +215,10 @@ def solve_refined(
                 "t_build": st["t_build"] + t_model,
                 "t_solve": st["t_solve"] + t_lost,  # a guarded mesh: both attempts
                 "guard": guard_note,
+                "relaxed": stage.relaxed,
             }
         )
+        hooks.solved(k, solution, records[-1])
         if (
             change is not None
             and change < settings.objective_rtol
@@ -244,6 +256,8 @@ def _solve_guarded(
     guard re-solves from the same start with ipopt mu_max = settings.guard_mu_max. Not applied
     from the start because it changes the iteration path of healthy solves (ocp README)."""
     opts = ipopt_options(settings, warm=k > 0)
+    if start is not None and start.nlp is not None:  # a stored solution with its multipliers
+        opts = replace(opts, warm_start=True)
     common: dict = {
         "settings": saved_settings,
         "mesh_index": k,

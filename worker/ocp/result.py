@@ -85,6 +85,8 @@ class Solution:
     # In-memory only: exact continuous solution and multipliers for warm starts.
     _sampler: object | None = field(default=None, repr=False, compare=False)
     _lam: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False, compare=False)
+    # the NLP's own solution {signature, w, lam_x, lam_g} (Guess.nlp; worker/problems/store.py)
+    _nlp: dict | None = field(default=None, repr=False, compare=False)
 
     @property
     def success(self) -> bool:

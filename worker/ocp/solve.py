@@ -153,4 +153,5 @@ def package(
         accuracy=accuracy,
         _sampler=solution_sampler(tr, phases, derivs),
         _lam=(sol.lam_x, sol.lam_g),
+        _nlp={"signature": tr.signature, "w": sol.w, "lam_x": sol.lam_x, "lam_g": sol.lam_g},
     )

@@ -29,6 +29,7 @@ the objective by `OCP.objective_scale`.
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 
 import casadi as ca
@@ -44,6 +45,28 @@ SCHEMES = (TRAPEZOIDAL, HERMITE_SIMPSON)
 def uniform_mesh(n: int) -> np.ndarray:
     """N-interval uniform mesh on normalised time [0, 1]."""
     return np.linspace(0.0, 1.0, int(n) + 1)
+
+
+def phase_mesh(mesh, phase_name: str) -> np.ndarray:
+    """Breakpoints in [0, 1] of `phase_name` for a mesh given as in `Transcription`."""
+    nodes = mesh.get(phase_name) if isinstance(mesh, dict) else mesh
+    return uniform_mesh(nodes) if np.isscalar(nodes) else np.asarray(nodes, float)
+
+
+def nlp_signature(ocp: OCP, mesh, scheme: str) -> str:
+    """Hash of everything that fixes the layout and scaling of the NLP's vectors (variables,
+    constraints, multipliers), not its bounds or fixed values: two NLPs with equal signatures
+    can start from each other's solution and multipliers (worker/problems/store.py)."""
+    h = hashlib.sha256(scheme.encode())
+    fixed = np.isfinite(ocp.plb) & (ocp.plb == ocp.pub)
+    for a in (fixed, ocp.ps[~fixed], [ocp.objective_scale, len(ocp.links)]):
+        h.update(np.asarray(a, float).tobytes())
+    for ph in ocp.phases:
+        h.update(f"{ph.name}:{ph.nx},{ph.nu},{ph.nz},{ph.nd},{ph.free_duration}".encode())
+        for a in (ph.xs, ph.us, ph.zs, ph.gs, ph.hs, [ph.duration_initial]):
+            h.update(np.asarray(a, float).tobytes())
+        h.update(phase_mesh(mesh, ph.name).tobytes())
+    return h.hexdigest()[:24]
 
 
 @dataclass
@@ -93,14 +116,14 @@ class Transcription:
             raise ValueError(f"scheme must be one of {SCHEMES}")
         self.ocp, self.scheme, self.map_mode, self.n_threads = ocp, scheme, map_mode, n_threads
         self.jit = jit
+        self.signature = nlp_signature(ocp, mesh, scheme)
         self.layouts: list[PhaseLayout] = []
         blocks: list[ca.MX] = []
         lbw: list[np.ndarray] = []
         ubw: list[np.ndarray] = []
         offset = 0
         for ph in ocp.phases:
-            nodes = mesh.get(ph.name) if isinstance(mesh, dict) else mesh
-            tau_nodes = uniform_mesh(nodes) if np.isscalar(nodes) else np.asarray(nodes, float)
+            tau_nodes = phase_mesh(mesh, ph.name)
             if (
                 tau_nodes[0] != 0.0
                 or abs(tau_nodes[-1] - 1.0) > 1e-12
@@ -138,11 +161,25 @@ class Transcription:
             self.layouts.append(
                 PhaseLayout(ph, tau_nodes, tau_points, w_slice, T_index, T_scale, ws, data)
             )
-        P = ca.MX.sym("P", ocp.np)
-        blocks.append(P)
-        lbw.append(ocp.plb / ocp.ps)
-        ubw.append(ocp.pub / ocp.ps)
-        self.p_slice = slice(offset, offset + ocp.np)
+        # Fixed parameters (lb == ub: athlete, bicycle, settings) are the NLP's parameter
+        # vector `c`, not decision variables: their values stay out of the compiled interval
+        # functions (one object per model structure, compiled.py) and out of the derivatives.
+        self.p_fixed = np.isfinite(ocp.plb) & (ocp.plb == ocp.pub)
+        self.p_scale = np.where(self.p_fixed, 1.0, ocp.ps)
+        self.p_values = ocp.plb[self.p_fixed].astype(float)
+        free = ~self.p_fixed
+        P_free = ca.MX.sym("P", int(free.sum()))
+        self.c = ca.MX.sym("C", int(self.p_fixed.sum()))
+        self._p_free = np.flatnonzero(free)
+        picks, i_free, i_fixed = [], 0, 0
+        for fixed in self.p_fixed:
+            picks.append(self.c[i_fixed] if fixed else P_free[i_free])
+            i_fixed, i_free = i_fixed + int(fixed), i_free + int(not fixed)
+        P = ca.vertcat(*picks) if picks else ca.MX(0, 1)
+        blocks.append(P_free)
+        lbw.append(ocp.plb[free] / ocp.ps[free])
+        ubw.append(ocp.pub[free] / ocp.ps[free])
+        self.p_slice = slice(offset, offset + len(self._p_free))
         self.w = ca.vertcat(*blocks)
         self.lbw, self.ubw = np.concatenate(lbw), np.concatenate(ubw)
         self._build(P)
@@ -169,7 +206,7 @@ class Transcription:
         point = ph.fun["point"]
         ws = ca.DM(lay.ws)
         p_s = ca.SX.sym("p", ocp.np)
-        p = p_s * ca.DM(ocp.ps)
+        p = p_s * ca.DM(self.p_scale)
         h = ca.SX.sym("h")
 
         def split(w_s: ca.SX):
@@ -218,7 +255,7 @@ class Transcription:
         w = w_s * ca.DM(lay.ws)
         nx, nu = ph.nx, ph.nu
         _, gv, hv, _ = ph.fun["point"](
-            w[:nx], w[nx : nx + nu], w[nx + nu :], p_s * ca.DM(self.ocp.ps), d
+            w[:nx], w[nx : nx + nu], w[nx + nu :], p_s * ca.DM(self.p_scale), d
         )
         return ca.Function(
             f"{ph.name}_end", [w_s, p_s, d], [ca.vertcat(gv / ca.DM(ph.gs), hv / ca.DM(ph.hs))]
@@ -278,7 +315,7 @@ class Transcription:
                 J = J + ca.sum2(Jint)  # through every interval per gradient (measured 8 %)
             xs = ca.DM(ph.xs)
             x0, xf = W[: ph.nx, 0] * xs, W[: ph.nx, -1] * xs
-            M, b = ph.fun["endpoint"](x0, xf, T, P * ca.DM(ocp.ps))
+            M, b = ph.fun["endpoint"](x0, xf, T, P * ca.DM(self.p_scale))
             J = J + M / ocp.objective_scale
             add("boundary", ph.name, b, ph.b_lb, ph.b_ub)
             x0s.append(x0)
@@ -286,7 +323,7 @@ class Transcription:
             Ts.append(T)
         for lk, fun in zip(ocp.links, ocp.link_funs, strict=True):
             ia, ib = ocp.phase_index(lk.src), ocp.phase_index(lk.dst)
-            r = (x0s[ib] - fun(xfs[ia], P * ca.DM(ocp.ps))) / ca.DM(ocp.phases[ib].xs)
+            r = (x0s[ib] - fun(xfs[ia], P * ca.DM(self.p_scale))) / ca.DM(ocp.phases[ib].xs)
             add("link", f"{lk.src}->{lk.dst}", r, np.zeros(1), np.zeros(1))
         self.f = J
         self.g = ca.vertcat(*g) if g else ca.MX(0, 1)
@@ -305,7 +342,8 @@ class Transcription:
             w[lay.w_slice] = (sol["W"] / lay.ws[:, None]).ravel(order="F")
             if lay.T_index is not None:
                 w[lay.T_index] = sol["T"] / lay.T_scale
-        w[self.p_slice] = np.asarray(p, float) / self.ocp.ps
+        p = np.asarray(p, float)
+        w[self.p_slice] = p[self._p_free] / self.ocp.ps[self._p_free]
         return np.clip(w, self.lbw, self.ubw)
 
     def unpack(self, w: np.ndarray) -> tuple[list[dict[str, np.ndarray]], np.ndarray]:
@@ -328,4 +366,7 @@ class Transcription:
                 }
             )
             t0 += float(T)
-        return out, w[self.p_slice] * self.ocp.ps
+        p = np.empty(self.ocp.np)
+        p[self.p_fixed] = self.p_values
+        p[self._p_free] = w[self.p_slice] * self.ocp.ps[self._p_free]
+        return out, p

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 from collections.abc import Callable
 from functools import partial
 from pathlib import Path
@@ -12,6 +13,9 @@ import pandas as pd
 
 from . import ergometer_predictive, ergometer_tracking, standing_start
 from .runner import ProblemResult, run
+from .contract import PRELIMINARY_DIR
+from .store import LIBRARY, SolutionStore
+
 
 PROBLEMS = {
     p.kind: p
@@ -32,18 +36,42 @@ def run_problem(
     settings: dict,
     progress: Callable[[dict], None] | None,
     out_dir: Path,
+    store_dir: Path | None = None,
 ) -> dict:
     """Solve `kind` with `settings` (dict of the kind's settings class), save the result in
     out_dir (Parquet + JSON, see ProblemResult.save) and return the summary (JSON-safe).
     progress receives {iteration, objective, inf_pr, mesh_step, n_intervals, percent} after
-    every IPOPT iteration; raising worker.ocp.Cancelled from it stops the solve and the
-    exception propagates (nothing is saved)."""
+    every IPOPT iteration, and {stage: "preliminary", ...summary} when the first mesh's
+    answer is saved in out_dir/preliminary/; raising worker.ocp.Cancelled from it stops the
+    solve and the exception propagates (nothing final is saved). store_dir: the solution
+    store to warm-start from and add to (besides the library shipped with StartLab); None:
+    the library only, nothing kept."""
     s = settings_for(kind, settings)
-    pr: ProblemResult = KINDS[kind][1](s, progress)
+    roots = [d for d in (store_dir, LIBRARY) if d is not None]
+    store = SolutionStore(roots, writable=store_dir)
+
+    def preliminary(pr: ProblemResult) -> None:
+        pr.save(out_dir / PRELIMINARY_DIR)
+        if progress is not None:
+            progress({"stage": PRELIMINARY_DIR, **_jsonable(_headline(pr.summary))})
+
+    pr: ProblemResult = run(PROBLEMS[kind], s, progress, store=store, preliminary=preliminary)
     pr.save(out_dir)
+    shutil.rmtree(out_dir / PRELIMINARY_DIR, ignore_errors=True)  # the final answer replaces it
     summary = dict(pr.summary)
     summary["out_dir"] = str(out_dir)
-    return json.loads(json.dumps(summary, default=_json_default))
+    return _jsonable(summary)
+
+
+def _headline(summary: dict) -> dict:
+    """The fields of a summary a progress event carries (no large tables)."""
+    keep = ("objective", "mesh", "iterations", "converged", "optimal", "preliminary")
+    extra = {k: v for k, v in summary.items() if k.startswith("final_") or k == "distance_5s"}
+    return {**{k: summary.get(k) for k in keep}, **extra}
+
+
+def _jsonable(d: dict) -> dict:
+    return json.loads(json.dumps(d, default=_json_default))
 
 
 def _json_default(o):

@@ -10,12 +10,20 @@ worker/ocp/mesh.py) with the problem settings' `SolverSettings`; `ProblemHooks` 
 - the checks of issue 4 in the convergence rule: the fine-sampled loop error is compared with
   path_tol, and a mesh whose work-energy audit is flagged (it creates energy) is not converged.
 - progress events for the job service (see `worker.problems.entry.run_problem`).
+- warm starts from the solution store (`store.py`): each mesh starts from the nearest stored
+  solution of the same NLP (with its multipliers) when there is one close enough, and every
+  successful, unflagged mesh is kept for later jobs.
+- a preliminary answer: with several meshes, the first mesh's result is handed to
+  `preliminary` (saved and announced by the job service) as soon as it exists, marked
+  `summary.preliminary = true`; the converged answer replaces it.
 A problem module supplies only what differs (`ProblemDefinition`): its models, `build`, the
 mesh per phase and its summary fields.
 """
 
 from __future__ import annotations
 
+import hashlib
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,6 +44,7 @@ from worker.ocp import (
     solve_refined,
 )
 from worker.ocp.result import code_version, read_json, write_frames, write_json
+from worker.ocp.transcription import nlp_signature
 from worker.sim import build_model
 from worker.sim.multibody import MultibodyModel
 
@@ -43,6 +52,7 @@ from .audit import derived_frame, energy_audit, loop_error
 from .contract import LOOP_TOL
 from .phase import PhaseSpec, prescale_guess_torques
 from .points import points_frame
+from .store import SolutionStore, features, structure
 
 ProgressFn = Callable[[dict], None]
 
@@ -126,7 +136,13 @@ class ProblemHooks(RefinementHooks):
     converged_reason = "objective change, loop error and audit within tolerance"
 
     def __init__(
-        self, problem: ProblemDefinition, settings, models, progress: ProgressFn | None
+        self,
+        problem: ProblemDefinition,
+        settings,
+        models,
+        progress: ProgressFn | None,
+        store: SolutionStore | None = None,
+        preliminary: Callable[[ProblemResult], None] | None = None,
     ) -> None:
         super().__init__()
         self.problem, self.settings, self.models = problem, settings, models
@@ -134,6 +150,12 @@ class ProblemHooks(RefinementHooks):
         self.n_meshes = settings.solver.n_meshes
         self.built: BuiltProblem | None = None
         self.audit: dict | None = None
+        self.store, self.preliminary = store, preliminary
+        raw = settings.to_dict()
+        self.features, self.structure = features(raw), structure(raw)
+        self.warm: dict | None = None  # the current mesh's stored start, for its record
+        self.key: str | None = None  # the current mesh's store key
+        self.t_start = time.perf_counter()
 
     def stage(self, relax: bool) -> Stage:
         loose = self.settings.continuation_loop_tol if relax else None
@@ -153,8 +175,46 @@ class ProblemHooks(RefinementHooks):
             "max_loop_error": lerr,
             "audit_positive_gap": self.audit["positive_gap"],
             "audit_flagged": self.audit["flagged"],
+            "warm_start": self.warm,
         }
         return MeshCheck(lerr, self.audit["flagged"], record)
+
+    def start(self, mesh_index: int, ocp: OCP, mesh, start: Guess | None) -> Guess | None:
+        """The nearest stored solution of this NLP if the store has one close enough."""
+        self.warm = None
+        if self.store is None:
+            return start
+        signature = nlp_signature(ocp, mesh, self.settings.solver.scheme)
+        key = f"{self.problem.kind}|{self.structure}|{signature}"
+        self.key = hashlib.sha256(key.encode()).hexdigest()[:24]
+        hit = self.store.nearest(self.key, self.features)
+        if hit is None:
+            return start
+        self.warm = {"distance": hit.distance, "stored_objective": hit.objective}
+        nlp = {"signature": signature, "w": hit.w, "lam_x": hit.lam_x, "lam_g": hit.lam_g}
+        return Guess(nlp=nlp)
+
+    def solved(self, mesh_index: int, solution: Solution, record: dict) -> None:
+        if self.store is not None and solution.success and not record["audit_flagged"]:
+            nlp = solution._nlp
+            if nlp is not None and self.key is not None:
+                self.store.put(self.key, self.features, nlp, solution.objective)
+        if self.preliminary is not None and mesh_index == 0 and self.n_meshes > 1:
+            solution.convergence = {
+                "converged": False,
+                "preliminary": True,
+                "reason": f"preliminary: mesh 1 of up to {self.n_meshes}, refinement running",
+                "meshes": [record],
+                "t_total": time.perf_counter() - self.t_start,
+                "rule": self.rule.format(
+                    objective_rtol=self.settings.solver.objective_rtol,
+                    path_tol=self.settings.solver.path_tol,
+                ),
+            }
+            pr = finish(self.problem, self.settings, solution, self.built, self.audit)
+            pr.summary["preliminary"] = True
+            self.preliminary(pr)
+            solution.convergence = None
 
     def building(self, mesh_index: int, n_intervals: int) -> None:
         if self.progress is not None:  # NLP construction; the first one may compile C
@@ -247,14 +307,23 @@ class ProblemResult:
 
 
 def run(
-    problem: ProblemDefinition, settings, progress: ProgressFn | None = None, models=None
+    problem: ProblemDefinition,
+    settings,
+    progress: ProgressFn | None = None,
+    models=None,
+    store: SolutionStore | None = None,
+    preliminary: Callable[[ProblemResult], None] | None = None,
 ) -> ProblemResult:
     """Solve `problem` with `settings` (mesh refinement with loop-band continuation), audit,
     summarise. models: as `problem.models(settings)` builds them (e.g. to reuse them).
+    store: warm starts from, and keeps, solved meshes; preliminary: receives the first mesh's
+    result when more meshes follow (module docstring).
     progress: {"stage": "building", mesh_step, n_intervals, percent} before each NLP build and
     {iteration, objective, inf_pr, mesh_step, n_intervals, percent} after each iteration;
     raising Cancelled from it stops the solve (the exception propagates)."""
-    hooks = ProblemHooks(problem, settings, models or problem.models(settings), progress)
+    hooks = ProblemHooks(
+        problem, settings, models or problem.models(settings), progress, store, preliminary
+    )
     solution = solve_refined(
         hooks,
         settings.solver,

@@ -197,7 +197,7 @@ def rider_table(gate: MultibodyModel, bb_height: float, theta0: float, n: int = 
     qs = np.zeros((n, gate.n_q))
     q = gate.q_default.copy()
     for k, a in enumerate(angles):
-        p = model_parameters(gate, {"crank_angle": a, "passive_scale": 1.0})
+        p = gate.param(crank_angle=a, passive_scale=1.0)
         q = solve_pose(gate, p, q, point_targets={"hip_r": target})
         qs[k] = q
     return angles, qs
@@ -289,6 +289,21 @@ def summarize(settings: StandingStartSettings, result, derived) -> dict:
 
 
 # kind, settings class, models, build, summary fields, mesh (runner.ProblemDefinition)
+SECOND_START_CRANK = 0.25  # rad: the second start's initial crank angle against the guess
+
+
+def second_start(s: StandingStartSettings) -> StandingStartSettings:
+    other = StandingStartSettings.from_dict(s.to_dict())
+    other.guess_crank0 = s.guess_crank0 + SECOND_START_CRANK
+    return other
+
+
 PROBLEM = ProblemDefinition(
-    "standing-start", StandingStartSettings, build_models, build, summarize, phase_mesh
+    "standing-start",
+    StandingStartSettings,
+    build_models,
+    build,
+    summarize,
+    phase_mesh,
+    second_start=second_start,
 )

@@ -241,9 +241,9 @@ def arm_bodies(arm: ArmPoints, segs):
 def trunk_from_shoulder(shoulder, phi_trunk, tg: TrunkGeometry):
     """Hip joint centre, trunk COM and the XYPH point, given the shoulder and φ_trunk."""
     r = rot(phi_trunk)
-    s_loc = ca.DM(tg.shoulder_local)
+    s_loc = ca.vertcat(*tg.shoulder_local)  # numbers or symbols (worker.sim.constants)
     hip = shoulder - ca.mtimes(r, s_loc)
-    com = hip + ca.mtimes(r, ca.DM(tg.com_local))
+    com = hip + ca.mtimes(r, ca.vertcat(*tg.com_local))
     xyph = hip + tg.l_abdomen * up(phi_trunk)
     return hip, com, xyph
 
@@ -273,10 +273,11 @@ def add_legs(b, athlete: AthleteBody, hip_point, phi_ref, hip_offset: float, pas
     `hip_offset` is added to the hip angle for the passive hip torque (Sec. 4.3.1).
     Returns {side: LegPoints}."""
     from worker.sim.active_torque import joint_actuator
+    from worker.sim.constants import segments
     from worker.sim.multibody import Joint
     from worker.sim.passive_torque import passive_leg
 
-    segs = athlete.segment_parameters()
+    segs = segments(b.pi)  # the athlete's numbers as parameters of b
     legs = {}
     for side, tag in (("right", "r"), ("left", "l")):
         hip, knee, ankle = b.qi(f"hip_{tag}"), b.qi(f"knee_{tag}"), b.qi(f"ankle_{tag}")
@@ -295,9 +296,10 @@ def add_legs(b, athlete: AthleteBody, hip_point, phi_ref, hip_offset: float, pas
 def add_arms(b, athlete: AthleteBody, grip, phi_hand):
     """Lumped arm pair from the fixed grip to the shoulder; returns ArmPoints."""
     from worker.sim.active_torque import joint_actuator
+    from worker.sim.constants import segments
     from worker.sim.multibody import Joint
 
-    segs = athlete.segment_parameters()
+    segs = segments(b.pi)
     arm = arm_chain_from_grip(grip, phi_hand, b.qi("wrist"), b.qi("elbow"), b.qi("shoulder"), segs)
     for body in arm_bodies(arm, segs):
         b.add_body(body)

@@ -26,6 +26,7 @@ import numpy as np
 
 from worker.sim.anthropometry import AthleteBody
 from worker.sim.bicycle import Bicycle
+from worker.sim.constants import picker, rider_constants, segments, trunk
 from worker.sim.cyclist import (
     JOINT_BOUNDS,
     JOINT_RATE_BOUNDS,
@@ -40,7 +41,6 @@ from worker.sim.cyclist import (
     leg_length_to_pedal,
     pedal_outputs,
     trunk_from_shoulder,
-    trunk_geometry,
 )
 from worker.sim.multibody import Body, ModelBuilder, MultibodyModel
 from worker.sim.passive_torque import ERGOMETER_HIP_OFFSET
@@ -113,14 +113,15 @@ def build_stateless(
 
 
 def _crank_on_ergometer(
-    q_names: list[str], p_names: list[str], bike: Bicycle
+    q_names: list[str], p_names: list[str], athlete: AthleteBody, bike: Bicycle
 ) -> tuple[ModelBuilder, ca.SX, ca.DM, ca.SX, ca.SX]:
-    """The builder with the crank (its inertia the parameter crank_inertia) at the bottom
-    bracket, the frame fixed level at the origin; returns (builder, crank, BB, pedals)."""
-    b = ModelBuilder(q_names, [], p_names)
+    """The builder (the athlete's and crank's numbers as parameters, worker.sim.constants)
+    with the crank (its inertia the parameter crank_inertia) at the bottom bracket, the frame
+    fixed level at the origin; returns (builder, crank, BB, pedals)."""
+    b = ModelBuilder(q_names, [], p_names, rider_constants(athlete, bike))
     crank = b.qi("crank")
     bb = ca.DM([0.0, 0.0])
-    pr, pl = crank_pedals(bb, 0.0, crank, bike.crank_length)
+    pr, pl = crank_pedals(bb, 0.0, crank, b.pi("crank_length"))
     b.add_body(Body("crank", 0.0, b.pi("crank_inertia"), ca.SX(bb), -crank))
     return b, crank, bb, pr, pl
 
@@ -128,13 +129,13 @@ def _crank_on_ergometer(
 def build_ergometer_fixed_hip(athlete: AthleteBody, bike: Bicycle) -> MultibodyModel:
     q_names = ["crank", *LEG_Q]
     p_names = ["hip_x", "hip_z", "crank_inertia", "crank_load", "passive_scale"]
-    b, crank, bb, pr, pl = _crank_on_ergometer(q_names, p_names, bike)
+    b, crank, bb, pr, pl = _crank_on_ergometer(q_names, p_names, athlete, bike)
     hip = ca.vertcat(b.pi("hip_x"), b.pi("hip_z"))
     legs = add_legs(b, athlete, hip, 0.0, ERGOMETER_HIP_OFFSET, b.pi("passive_scale"))
     add_pedal_constraints(b, legs, bb, pr, pl)
     b.add_torque(crank, -b.pi("crank_load"))
     b.placeholders()
-    b.derived_exprs.update(pedal_outputs(b, bb, pr, pl, crank, bike.crank_length))
+    b.derived_exprs.update(pedal_outputs(b, bb, pr, pl, crank, b.pi("crank_length")))
     b.derived_exprs["hip_rel_bb"] = hip
     b.derived_exprs["hip_rel_bb_velocity"] = ca.SX.zeros(2)
     _points(b, {"bb": ca.SX(bb), "pedal_r": pr, "pedal_l": pl}, legs, None)
@@ -149,7 +150,9 @@ def build_ergometer_fixed_hip(athlete: AthleteBody, bike: Bicycle) -> MultibodyM
         hip_shift=ERGOMETER_HIP_OFFSET,
     )
     guess = np.array([DEFAULT_CRANK_ANGLE, 0.6, 1.4, 0.1, 1.2, 1.6, -0.1])
-    model.q_default = project_pose(model, guess, p_default, fixed=["crank", "ankle_r", "ankle_l"])
+    model.q_default = project_pose(
+        model, guess, model.p_default, fixed=["crank", "ankle_r", "ankle_l"]
+    )
     return model
 
 
@@ -167,10 +170,11 @@ def build_ergometer_minimal(athlete: AthleteBody, bike: Bicycle) -> MultibodyMod
     coordinates m = [crank, foot_r, foot_l] (absolute foot angles), worker.sim.reduced:
     hip, knee and ankle follow from the pedal position by two-link inverse kinematics."""
     parent = build_ergometer_fixed_hip(athlete, bike)
-    segs = athlete.segment_parameters()
 
     def q_of_m(m, p):
-        pr, pl = crank_pedals(ca.DM([0.0, 0.0]), 0.0, m[0], bike.crank_length)
+        get = picker(parent.p_names, p)
+        segs = segments(get)
+        pr, pl = crank_pedals(ca.DM([0.0, 0.0]), 0.0, m[0], get("crank_length"))
         hip = p[0:2]  # hip_x, hip_z
         right = leg_ik(hip, 0.0, pr, m[1], segs)
         left = leg_ik(hip, 0.0, pl, m[2], segs)
@@ -200,17 +204,17 @@ def build_ergometer_minimal(athlete: AthleteBody, bike: Bicycle) -> MultibodyMod
 def build_ergometer_free_hip(athlete: AthleteBody, bike: Bicycle) -> MultibodyModel:
     q_names = ["crank", *ARM_Q, *LEG_Q]
     p_names = ["crank_inertia", "bar_x", "bar_z", "crank_load", "passive_scale"]
-    b, crank, bb, pr, pl = _crank_on_ergometer(q_names, p_names, bike)
+    b, crank, bb, pr, pl = _crank_on_ergometer(q_names, p_names, athlete, bike)
     grip = ca.vertcat(b.pi("bar_x"), b.pi("bar_z"))
     arm = add_arms(b, athlete, grip, bike.hand_angle)
-    tg = trunk_geometry(athlete.segment_parameters())
+    tg = trunk(b.pi)
     hip, trunk_com, xyph = trunk_from_shoulder(arm.shoulder, arm.phi_trunk, tg)
     b.add_body(Body("trunk", tg.mass, tg.inertia, trunk_com, arm.phi_trunk))
     legs = add_legs(b, athlete, hip, arm.phi_trunk, 0.0, b.pi("passive_scale"))
     add_pedal_constraints(b, legs, bb, pr, pl)
     b.add_torque(crank, -b.pi("crank_load"))
     b.placeholders()
-    b.derived_exprs.update(pedal_outputs(b, bb, pr, pl, crank, bike.crank_length))
+    b.derived_exprs.update(pedal_outputs(b, bb, pr, pl, crank, b.pi("crank_length")))
     b.derived_exprs["hip_rel_bb"] = hip
     b.derived_exprs["hip_rel_bb_velocity"] = b.velocity(hip)
     # Thigh angles from the downward vertical, forward + (the hip angle as Sec. 4.1 measures
@@ -226,7 +230,7 @@ def build_ergometer_free_hip(athlete: AthleteBody, bike: Bicycle) -> MultibodyMo
     guess = np.array([DEFAULT_CRANK_ANGLE, 1.0, 0.4, 1.5, 1.4, 1.3, 0.0, 2.0, 1.9, -0.1])
     hip_target = default_hip_position(athlete, bike)
     model.q_default = solve_pose(
-        model, p_default, guess, fixed=["crank"], point_targets={"hip_r": hip_target}
+        model, model.p_default, guess, fixed=["crank"], point_targets={"hip_r": hip_target}
     )
     return model
 
@@ -239,11 +243,11 @@ def build_ergometer_free_minimal(athlete: AthleteBody, bike: Bicycle) -> Multibo
     shoulder, foot_r, foot_l]: the arm chain from the grip places the trunk and the hips,
     the legs follow by two-link inverse kinematics (worker.sim.reduced)."""
     parent = build_ergometer_free_hip(athlete, bike)
-    segs = athlete.segment_parameters()
-    tg = trunk_geometry(segs)
 
     def q_of_m(m, p):
-        pr, pl = crank_pedals(ca.DM([0.0, 0.0]), 0.0, m[0], bike.crank_length)
+        get = picker(parent.p_names, p)
+        segs, tg = segments(get), trunk(get)
+        pr, pl = crank_pedals(ca.DM([0.0, 0.0]), 0.0, m[0], get("crank_length"))
         grip = p[1:3]  # bar_x, bar_z
         arm = arm_chain_from_grip(grip, bike.hand_angle, m[1], m[2], m[3], segs)
         hip, _, _ = trunk_from_shoulder(arm.shoulder, arm.phi_trunk, tg)

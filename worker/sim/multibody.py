@@ -186,7 +186,17 @@ def energy_functions(make: FunctionMaker, e: EnergyTerms) -> dict[str, ca.Functi
 class ModelBuilder:
     """Collects bodies, joints, constraints and forces, then derives the equations."""
 
-    def __init__(self, q_names: list[str], s_names: list[str], p_names: list[str]):
+    def __init__(
+        self,
+        q_names: list[str],
+        s_names: list[str],
+        p_names: list[str],
+        constants: dict[str, float] | None = None,
+    ):
+        """constants: athlete and bicycle numbers appended to p (worker.sim.constants), their
+        values appended to the model's p_default by `build`."""
+        self.constants = dict(constants or {})
+        p_names = [*p_names, *self.constants]
         self.q = ca.SX.sym("q", len(q_names))
         self.qd = ca.SX.sym("qd", len(q_names))
         self.s = ca.SX.sym("s", len(s_names))
@@ -239,6 +249,9 @@ class ModelBuilder:
     # -- derivation ----------------------------------------------------------------------
     def build(self, name: str, **meta) -> MultibodyModel:
         q, qd, s, p = self.q, self.qd, self.s, self.p
+        meta["p_default"] = np.concatenate(
+            [np.asarray(meta["p_default"], float), list(self.constants.values())]
+        )
         nq = q.numel()
         qdd = ca.SX.sym("qdd", nq)
         phi = ca.vertcat(*self.phi) if self.phi else ca.SX(0, 1)

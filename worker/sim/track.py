@@ -37,6 +37,7 @@ import numpy as np
 from worker.sim import cyclist as cy
 from worker.sim.anthropometry import AthleteBody
 from worker.sim.bicycle import Bicycle
+from worker.sim.constants import Getter, picker, rider_constants, segments, track_constants, trunk
 from worker.sim.ergometer import (
     ARM_Q,
     DEFAULT_CRANK_ANGLE,
@@ -77,17 +78,17 @@ assert CDA_DEFAULT > 0  # available for the option; default parameter value belo
 def _rider(b: ModelBuilder, athlete: AthleteBody, bike: Bicycle, origin, pitch, crank, passive):
     """Crank, arm pair, trunk and legs on a frame at `origin` (BB) with `pitch`."""
     r = cy.rot(pitch)
-    pr, pl = cy.crank_pedals(origin, pitch, crank, bike.crank_length)
+    pr, pl = cy.crank_pedals(origin, pitch, crank, b.pi("crank_length"))
     b.add_body(Body("crank", 0.0, bike.crank_inertia, origin, pitch - crank))
     grip = origin + ca.mtimes(r, ca.DM(bike.handlebar))
     arm = cy.add_arms(b, athlete, grip, pitch + bike.hand_angle)
-    tg = cy.trunk_geometry(athlete.segment_parameters())
+    tg = trunk(b.pi)
     hip, trunk_com, xyph = cy.trunk_from_shoulder(arm.shoulder, arm.phi_trunk, tg)
     b.add_body(Body("trunk", tg.mass, tg.inertia, trunk_com, arm.phi_trunk))
     legs = cy.add_legs(b, athlete, hip, arm.phi_trunk, 0.0, passive)
     cy.add_pedal_constraints(b, legs, origin, pr, pl)
     b.placeholders()
-    b.derived_exprs.update(cy.pedal_outputs(b, origin, pr, pl, crank, bike.crank_length))
+    b.derived_exprs.update(cy.pedal_outputs(b, origin, pr, pl, crank, b.pi("crank_length")))
     hip_rel = ca.mtimes(r.T, hip - origin)  # in frame coordinates (Fig. 5.17)
     b.derived_exprs["hip_rel_bb"] = hip_rel
     b.derived_exprs["hip_rel_bb_velocity"] = b.velocity(hip_rel)
@@ -118,7 +119,7 @@ def _bounds(names):
 def build_track(athlete: AthleteBody, bike: Bicycle) -> MultibodyModel:
     tp = bike.tyre
     q_names = ["x", "z", "pitch", "front_wheel", "crank", *ARM_Q, *LEG_Q]
-    b = ModelBuilder(q_names, ["slip_rear", "slip_front"], TRACK_P)
+    b = ModelBuilder(q_names, ["slip_rear", "slip_front"], TRACK_P, track_constants(athlete, bike))
     x, z, pitch = b.qi("x"), b.qi("z"), b.qi("pitch")
     crank, fw = b.qi("crank"), b.qi("front_wheel")
     origin = ca.vertcat(x, bike.bb_height + z)
@@ -131,7 +132,7 @@ def build_track(athlete: AthleteBody, bike: Bicycle) -> MultibodyModel:
     r0 = bike.wheel_radius
     wheel_out = {}
     for tag, hub_local, spin_rel in (
-        ("rear", bike.rear_hub, bike.gear_ratio * crank),
+        ("rear", bike.rear_hub, b.pi("gear_ratio") * crank),
         ("front", bike.front_hub, fw),
     ):
         hub = origin + ca.mtimes(r, ca.DM(hub_local))
@@ -183,13 +184,13 @@ def build_track(athlete: AthleteBody, bike: Bicycle) -> MultibodyModel:
         q_default=np.zeros(len(q_names)),
         description={"dof": "10", "section": "thesis Ch. 3, App. A"},
     )
-    model.q_default = _default_pose(model, athlete, bike, p_default, frame=True)
+    model.q_default = _default_pose(model, athlete, bike, model.p_default, frame=True)
     return model
 
 
 def build_track_gate(athlete: AthleteBody, bike: Bicycle) -> MultibodyModel:
     q_names = [*ARM_Q, *LEG_Q]
-    b = ModelBuilder(q_names, [], ["crank_angle", "passive_scale"])
+    b = ModelBuilder(q_names, [], ["crank_angle", "passive_scale"], rider_constants(athlete, bike))
     origin = ca.DM([0.0, bike.bb_height])
     pts = _rider(b, athlete, bike, origin, 0.0, b.pi("crank_angle"), b.pi("passive_scale"))
     b.points = {k: ca.SX(v) for k, v in pts.items()}
@@ -197,7 +198,7 @@ def build_track_gate(athlete: AthleteBody, bike: Bicycle) -> MultibodyModel:
     model = build_stateless(
         b, "track-gate", q_names, p_default, {"dof": "5", "section": "thesis 5.2.1 (pre-launch)"}
     )
-    model.q_default = _default_pose(model, athlete, bike, p_default, frame=False)
+    model.q_default = _default_pose(model, athlete, bike, model.p_default, frame=False)
     return model
 
 
@@ -226,14 +227,15 @@ FRAME_Q = ["x", "z", "pitch", "front_wheel", "crank"]
 FEET = ["foot_r", "foot_l"]
 
 
-def _rider_q(athlete: AthleteBody, bike: Bicycle, origin, pitch, crank, arm_m, feet_m):
+def _rider_q(get: Getter, bike: Bicycle, origin, pitch, crank, arm_m, feet_m):
     """Joint coordinates of `_rider`'s arms and legs from the arm joints and the absolute foot
-    angles (legs by two-link inverse kinematics, cyclist.leg_ik)."""
-    segs = athlete.segment_parameters()
-    pr, pl = cy.crank_pedals(origin, pitch, crank, bike.crank_length)
+    angles (legs by two-link inverse kinematics, cyclist.leg_ik); `get`: the model
+    parameters by name (the athlete's numbers, worker.sim.constants)."""
+    segs = segments(get)
+    pr, pl = cy.crank_pedals(origin, pitch, crank, get("crank_length"))
     grip = origin + ca.mtimes(cy.rot(pitch), ca.DM(bike.handlebar))
     arm = cy.arm_chain_from_grip(grip, pitch + bike.hand_angle, *arm_m, segs)
-    hip, _, _ = cy.trunk_from_shoulder(arm.shoulder, arm.phi_trunk, cy.trunk_geometry(segs))
+    hip, _, _ = cy.trunk_from_shoulder(arm.shoulder, arm.phi_trunk, trunk(get))
     right = cy.leg_ik(hip, arm.phi_trunk, pr, feet_m[0], segs)
     left = cy.leg_ik(hip, arm.phi_trunk, pl, feet_m[1], segs)
     return [*arm_m, *right, *left]
@@ -266,7 +268,8 @@ def build_track_minimal(athlete: AthleteBody, bike: Bicycle) -> MultibodyModel:
 
     def q_of_m(m, p):
         origin = ca.vertcat(m[0], bike.bb_height + m[1])
-        rider = _rider_q(athlete, bike, origin, m[2], m[4], ca.vertsplit(m[5:8]), [m[8], m[9]])
+        get = picker(parent.p_names, p)
+        rider = _rider_q(get, bike, origin, m[2], m[4], ca.vertsplit(m[5:8]), [m[8], m[9]])
         return ca.vertcat(m[0], m[1], m[2], m[3], m[4], *rider)
 
     def m_of_q(q, p):
@@ -291,7 +294,8 @@ def build_track_gate_minimal(athlete: AthleteBody, bike: Bicycle) -> MultibodyMo
     origin = ca.DM([0.0, bike.bb_height])
 
     def q_of_m(m, p):
-        rider = _rider_q(athlete, bike, origin, 0.0, p[0], ca.vertsplit(m[0:3]), [m[3], m[4]])
+        get = picker(parent.p_names, p)
+        rider = _rider_q(get, bike, origin, 0.0, p[0], ca.vertsplit(m[0:3]), [m[3], m[4]])
         return ca.vertcat(*rider)
 
     def m_of_q(q, p):

@@ -12,7 +12,14 @@ from worker.sim.bicycle import Bicycle
 from worker.sim.tyre import TyreParams
 
 from .ipopt import IpoptNumericOptions
-from .jobs import JOB_KINDS, SIMULATIONS, SWEEP, NlpDemoSettings, SweepSettings
+from .jobs import (
+    JOB_KINDS,
+    PRELIMINARY_DIR,
+    SIMULATIONS,
+    SWEEP,
+    NlpDemoSettings,
+    SweepSettings,
+)
 from .problems import (
     ErgometerPredictiveSettings,
     ErgometerTrackingSettings,
@@ -25,6 +32,7 @@ __all__ = [
     "JOB_KINDS",
     "LOOP_TOL",
     "MAX_INTERVALS",
+    "PRELIMINARY_DIR",
     "SIMULATIONS",
     "SWEEP",
     "AthleteBody",

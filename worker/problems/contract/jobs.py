@@ -34,6 +34,9 @@ SIMULATIONS: dict[str, type[Contract]] = {
     "standing-start": StandingStartSettings,
 }
 SWEEP = "sweep"
+# sub-folder of a running simulation's result folder holding its first mesh's answer
+# (summary.preliminary = true) until the final answer replaces it (issue 16, item 3)
+PRELIMINARY_DIR = "preliminary"
 MAX_SWEEP_POINTS = 200
 
 

@@ -1,0 +1,109 @@
+"""Issue 16: one compiled object per model structure, the solution store, preliminary answers
+and the same answer twice."""
+
+from __future__ import annotations
+
+import json
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from worker.ocp import Transcription
+from worker.problems import ErgometerPredictiveSettings, SolverSettings, run, run_problem
+from worker.problems import ergometer_predictive as ep
+from worker.problems.store import SolutionStore, distance, features, structure
+from worker.sim.anthropometry import AthleteBody
+from worker.sim.bicycle import Bicycle
+
+
+def short(**kw) -> ErgometerPredictiveSettings:
+    solver = SolverSettings(mesh=12, max_meshes=2, jit=False)
+    return ErgometerPredictiveSettings(duration=0.6, guess_final_angle=3.0, solver=solver, **kw)
+
+
+def interval_source(settings: ErgometerPredictiveSettings) -> str:
+    """The C source CasADi generates for the first mesh's interval function (what the JIT
+    cache keys its objects on)."""
+    tr = Transcription(ep.build(settings).ocp, 12)
+    cg = ca.CodeGenerator("interval")
+    cg.add(tr._interval_function(tr.layouts[0]))
+    return cg.dump()
+
+
+def test_new_athlete_and_crank_length_reuse_the_compiled_code():
+    base = interval_source(short())
+    other = short(
+        athlete=AthleteBody(height_m=1.70, mass_kg=70.0, sex="female"),
+        bicycle=Bicycle(crank_length=0.165),
+    )
+    assert interval_source(other) == base
+    # the athlete still matters: the numbers reach the NLP as its parameter vector
+    a, b = (Transcription(ep.build(s).ocp, 12) for s in (short(), other))
+    assert a.signature == b.signature
+    assert not np.allclose(a.p_values, b.p_values)
+
+
+def test_features_ignore_how_the_answer_is_sought_and_see_what_changes_it():
+    a = short().to_dict()
+    b = short(athlete=AthleteBody(mass_kg=93.0)).to_dict()
+    b["solver"]["max_iter"] = 17
+    assert structure(a) == structure(b)
+    assert distance(features(a), features(b)) == pytest.approx(3.0 / 93.0)
+    c = short(model="ergometer").to_dict()
+    assert structure(c) != structure(a)
+
+
+def test_store_gives_the_nearest_entry_within_the_distance_limit(tmp_path):
+    store = SolutionStore([tmp_path], writable=tmp_path, max_distance=0.05)
+    nlp = {"w": np.arange(3.0), "lam_x": np.zeros(3), "lam_g": np.ones(2)}
+    store.put("sig", {"mass": 90.0}, nlp, -1.0)
+    store.put("sig", {"mass": 94.0}, {**nlp, "w": np.arange(3.0) + 10}, -2.0)
+    hit = store.nearest("sig", {"mass": 93.0})
+    assert hit.objective == -2.0 and hit.w[0] == 10.0
+    assert hit.distance == pytest.approx(1.0 / 94.0)
+    assert store.nearest("sig", {"mass": 120.0}) is None  # > 5 % from both
+    assert store.nearest("other", {"mass": 93.0}) is None
+    SolutionStore([tmp_path]).put("sig", {"mass": 93.0}, nlp, 0.0)  # read-only: no entry
+    assert len(list((tmp_path / "sig").glob("*.npz"))) == 2
+
+
+def test_a_neighbour_in_the_store_starts_each_mesh_with_its_multipliers(tmp_path):
+    store = SolutionStore([tmp_path], writable=tmp_path)
+    first = run(ep.PROBLEM, short(), store=store)
+    assert first.convergence["meshes"][0]["warm_start"] is None
+    assert len(list(tmp_path.rglob("*.npz"))) == len(first.convergence["meshes"])
+    near = short(athlete=AthleteBody(mass_kg=91.0))
+    cold = run(ep.PROBLEM, near)
+    warm = run(ep.PROBLEM, near, store=store)
+    for mesh in warm.convergence["meshes"]:
+        assert mesh["warm_start"]["distance"] == pytest.approx(1.0 / 91.0)
+    it_cold = sum(m["iterations"] for m in cold.convergence["meshes"])
+    it_warm = sum(m["iterations"] for m in warm.convergence["meshes"])
+    assert it_warm < 0.5 * it_cold
+    assert warm.result.objective == pytest.approx(cold.result.objective, rel=0.02)
+
+
+def test_the_first_mesh_is_published_as_preliminary_then_replaced(tmp_path):
+    seen = []
+
+    def progress(event):
+        if event.get("stage") == "preliminary":
+            meta = json.loads((tmp_path / "preliminary" / "problem.json").read_text())
+            seen.append((event, meta["summary"], meta["convergence"]))
+
+    summary = run_problem("ergometer-predictive", short().to_dict(), progress, tmp_path)
+    assert len(seen) == 1
+    event, prelim, conv = seen[0]
+    assert event["preliminary"] is True and prelim["preliminary"] is True
+    assert conv["converged"] is False and prelim["mesh"] == {"ride": 12}
+    assert event["objective"] == pytest.approx(prelim["objective"])
+    assert not (tmp_path / "preliminary").exists()
+    assert "preliminary" not in summary and summary["mesh"] == {"ride": 24}
+
+
+def test_the_same_job_twice_gives_the_same_answer():
+    a, b = (run(ep.PROBLEM, short()) for _ in range(2))
+    assert a.result.objective == b.result.objective
+    fa, fb = a.result.phase().frame, b.result.phase().frame
+    assert fa.equals(fb)
