@@ -107,3 +107,23 @@ def test_the_same_job_twice_gives_the_same_answer():
     assert a.result.objective == b.result.objective
     fa, fb = a.result.phase().frame, b.result.phase().frame
     assert fa.equals(fb)
+
+
+def test_the_better_of_two_starts_is_refined_and_both_are_reported():
+    pr = run(ep.PROBLEM, short())
+    first = pr.convergence["meshes"][0]
+    rob = first["second_start"]
+    assert pr.summary["robustness"] == rob
+    a, b = rob["objectives"]
+    assert rob["iterations_second"] > 0 and rob["t_second"] > 0
+    assert rob["spread"] == pytest.approx(abs(a - b) / max(abs(a), abs(b)))
+    best = min(o for o, ok in zip(rob["objectives"], rob["ok"], strict=True) if ok)
+    assert rob["objectives"][rob["chosen"]] == pytest.approx(best, rel=1e-8)
+    assert first["objective"] == pytest.approx(best, rel=1e-6)
+    assert pr.convergence["meshes"][1]["second_start"] is None
+
+
+def test_no_second_start_when_switched_off():
+    s = short()
+    s.solver.second_start = False
+    assert run(ep.PROBLEM, s).summary["robustness"] is None

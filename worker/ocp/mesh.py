@@ -7,6 +7,14 @@ to `settings.max_meshes` meshes (one when `settings.refine` is off). A mesh is *
 its problem uses a looser band than the final one (continuation, see `RefinementHooks.stage`);
 relaxed meshes warm-start the next one but are never compared for convergence.
 
+Second start (`settings.second_start`, robustness): on a cold first mesh, a forked child
+solves the same NLP from the problem's perturbed guess (`RefinementHooks.second_guess`) on
+the second core while this process solves the main one; the better successful, unflagged
+answer is refined (the child's, if better, re-solved here from its point and multipliers, a few
+iterations) and both objectives and their relative spread go into the first mesh's record
+(`second_start`). These problems have many local optima: the spread says how much the answer
+depends on the start.
+
 Convergence: the objectives of two consecutive tight (not relaxed) meshes differ by less than
 `objective_rtol` (relative, |J| floored at OBJECTIVE_FLOOR), the last one's path error
 (`MeshCheck.path_error`: by default the fine-sampled path-constraint violation, user units) is
@@ -23,6 +31,8 @@ from dataclasses import dataclass, field, replace
 from typing import Protocol
 
 import numpy as np
+
+from worker.proc import ForkedCall
 
 from .guess import Guess
 from .ipopt import Cancelled, IpoptOptions, IterationInfo, ProgressCallback
@@ -52,6 +62,7 @@ class RefinementSettings(Protocol):
     guard_inf_du: float | None
     guard_iterations: int
     guard_mu_max: float
+    second_start: bool
     n_meshes: int  # meshes of the sequence (1 when refine is off)
 
     def ipopt_extra_options(self) -> dict: ...  # further IPOPT options by name
@@ -114,6 +125,10 @@ class RefinementHooks:
         previous mesh's solution after it); a problem may return a stored solution of the
         same NLP instead (Guess.nlp, worker/problems/store.py)."""
         return start
+
+    def second_guess(self) -> Guess | None:
+        """The perturbed start of the first mesh's second solve (None: no second start)."""
+        return None
 
     def solved(self, mesh_index: int, solution: Solution, record: dict) -> None:
         """Called with each mesh's solution and its report record (as in `convergence`)
@@ -188,13 +203,26 @@ def solve_refined(
         n_int = {ph.name: _n_intervals(mesh, ph.name) for ph in stage.ocp.phases}
         hooks.building(k, sum(n_int.values()))
         start = hooks.start(k, stage.ocp, mesh, stage.guess if prev is None else prev.to_guess())
-        solution, guard_note, t_lost = _solve_guarded(
-            stage.ocp, mesh, start, settings, callback, k, saved_settings
-        )
-        st = solution.stats
-        if st["cancelled"]:
-            raise Cancelled(f"cancelled on mesh {k} after {st['iterations']} iterations")
-        check = hooks.check(solution)
+        second = None
+        if k == 0 and settings.second_start and (start is None or start.nlp is None):
+            second = _second_start(hooks, stage.ocp, mesh, settings, saved_settings)
+        try:
+            solution, guard_note, t_lost = _solve_guarded(
+                stage.ocp, mesh, start, settings, callback, k, saved_settings
+            )
+            st = solution.stats
+            if st["cancelled"]:
+                raise Cancelled(f"cancelled on mesh {k} after {st['iterations']} iterations")
+            check = hooks.check(solution)
+            robust = None
+            if second is not None:
+                solution, check, robust = _better_start(
+                    hooks, solution, check, second.result(), stage.ocp, mesh, settings, callback
+                )
+                st = solution.stats
+        finally:
+            if second is not None:
+                second.kill()
         change = None
         if not stage.relaxed and prev_tight is not None:
             change = abs(solution.objective - prev_tight.objective) / max(
@@ -216,6 +244,7 @@ def solve_refined(
                 "t_solve": st["t_solve"] + t_lost,  # a guarded mesh: both attempts
                 "guard": guard_note,
                 "relaxed": stage.relaxed,
+                "second_start": robust if k == 0 else None,
             }
         )
         hooks.solved(k, solution, records[-1])
@@ -241,6 +270,59 @@ def solve_refined(
         ),
     }
     return solution
+
+
+def _second_start(
+    hooks: RefinementHooks, ocp: OCP, mesh, settings: RefinementSettings, saved: dict | None
+) -> ForkedCall | None:
+    """The first mesh solved from the problem's perturbed guess in a forked child (module
+    docstring); None when the problem has no second guess."""
+    guess = hooks.second_guess()
+    if guess is None:
+        return None
+
+    def solve_second() -> dict:
+        sol, _, _ = _solve_guarded(ocp, mesh, guess, settings, None, 0, saved)
+        flagged = hooks.check(sol).flagged
+        return {
+            "objective": sol.objective,
+            "ok": bool(sol.success and not flagged),
+            "iterations": sol.stats["iterations"],
+            "t": sol.stats["t_build"] + sol.stats["t_solve"],
+            "nlp": sol._nlp,
+        }
+
+    return ForkedCall(solve_second)
+
+
+def _better_start(
+    hooks: RefinementHooks,
+    solution: Solution,
+    check: MeshCheck,
+    other: object,
+    ocp: OCP,
+    mesh,
+    settings: RefinementSettings,
+    callback: ProgressCallback | None,
+) -> tuple[Solution, MeshCheck, dict]:
+    """Keep the better of the main solution and the second start's (module docstring)."""
+    assert isinstance(other, dict)
+    first_ok = solution.success and not check.flagged
+    a, b = solution.objective, other["objective"]
+    use_second = other["ok"] and (not first_ok or b < a - 1e-9 * max(abs(a), 1.0))
+    record = {
+        "objectives": [a, b],
+        "ok": [first_ok, other["ok"]],
+        "iterations_second": other["iterations"],
+        "t_second": other["t"],
+        "spread": abs(a - b) / max(abs(a), abs(b), OBJECTIVE_FLOOR),
+        "chosen": 1 if use_second else 0,
+    }
+    if use_second:
+        start = Guess(nlp=other["nlp"])
+        solution, _, _ = _solve_guarded(ocp, mesh, start, settings, callback, 0, solution.settings)
+        check = hooks.check(solution)
+    return solution, check, record
 
 
 def _solve_guarded(

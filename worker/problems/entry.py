@@ -12,10 +12,9 @@ import numpy as np
 import pandas as pd
 
 from . import ergometer_predictive, ergometer_tracking, standing_start
-from .runner import ProblemResult, run
 from .contract import PRELIMINARY_DIR
+from .runner import ProblemResult, run
 from .store import LIBRARY, SolutionStore
-
 
 PROBLEMS = {
     p.kind: p

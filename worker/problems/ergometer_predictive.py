@@ -181,8 +181,27 @@ def summarize(settings: ErgometerPredictiveSettings, result, derived) -> dict:
 
 
 # kind, settings class, models, build, summary fields (runner.ProblemDefinition)
+# the second start (solver.second_start): initial crank angle and forward hip shift of its
+# guess against the settings' (half the spreads of worker/problems/multistart.py)
+SECOND_START_CRANK = 0.25  # rad
+SECOND_START_HIP = 0.015  # m
+
+
+def second_start(s: ErgometerPredictiveSettings) -> ErgometerPredictiveSettings:
+    other = ErgometerPredictiveSettings.from_dict(s.to_dict())
+    other.guess_crank0 = s.guess_crank0 + SECOND_START_CRANK
+    hx, hz = s.guess_hip_offset or (0.0, 0.0)
+    other.guess_hip_offset = (float(np.clip(hx + SECOND_START_HIP, -s.hip_box, s.hip_box)), hz)
+    return other
+
+
 PROBLEM = ProblemDefinition(
-    "ergometer-predictive", ErgometerPredictiveSettings, settings_model, build, summarize
+    "ergometer-predictive",
+    ErgometerPredictiveSettings,
+    settings_model,
+    build,
+    summarize,
+    second_start=second_start,
 )
 
 __all__ = ["MODELS", "PROBLEM", "build", "ergometer_guess", "summarize"]

@@ -123,6 +123,9 @@ class ProblemDefinition:
     # (settings, solution, built) -> the model posed at the measured trial's coordinates
     # (points.measured_frame), for the viewer's ghost figure; None: no measured trial
     ghost: Callable[[Any, Solution, BuiltProblem], pd.DataFrame] | None = None
+    # settings -> the settings of the second start (a perturbed guess; solver.second_start);
+    # None: the problem has one natural start (e.g. a tracking fit starts from its trial)
+    second_start: Callable[[Any], Any] | None = None
 
 
 class ProblemHooks(RefinementHooks):
@@ -159,6 +162,7 @@ class ProblemHooks(RefinementHooks):
 
     def stage(self, relax: bool) -> Stage:
         loose = self.settings.continuation_loop_tol if relax else None
+        self.loose = loose
         self.built = self.problem.build(self.settings, self.models, loose)
         relaxed = loose is not None and self.built.has_loops
         return Stage(self.built.ocp, self.built.guess, relaxed)
@@ -182,7 +186,7 @@ class ProblemHooks(RefinementHooks):
     def start(self, mesh_index: int, ocp: OCP, mesh, start: Guess | None) -> Guess | None:
         """The nearest stored solution of this NLP if the store has one close enough."""
         self.warm = None
-        if self.store is None:
+        if self.store is None or not self.settings.solver.warm_start_store:
             return start
         signature = nlp_signature(ocp, mesh, self.settings.solver.scheme)
         key = f"{self.problem.kind}|{self.structure}|{signature}"
@@ -193,6 +197,13 @@ class ProblemHooks(RefinementHooks):
         self.warm = {"distance": hit.distance, "stored_objective": hit.objective}
         nlp = {"signature": signature, "w": hit.w, "lam_x": hit.lam_x, "lam_g": hit.lam_g}
         return Guess(nlp=nlp)
+
+    def second_guess(self) -> Guess | None:
+        """The guess of the problem's perturbed settings (ProblemDefinition.second_start)."""
+        if self.problem.second_start is None:
+            return None
+        other = self.problem.second_start(self.settings)
+        return self.problem.build(other, self.models, self.loose).guess
 
     def solved(self, mesh_index: int, solution: Solution, record: dict) -> None:
         if self.store is not None and solution.success and not record["audit_flagged"]:
@@ -364,6 +375,8 @@ def finish(
         "audit_positive_gap": audit["positive_gap"],
         "audit_flagged": audit["flagged"],
         "parameters": dict(solution.parameters),
+        # both starts of the first mesh, the spread of their objectives (worker/ocp/mesh.py)
+        "robustness": meshes[0].get("second_start"),
         "timings": solution.stats.get("timings", {}),
     }
     summary.update(problem.summarize(settings, solution, derived))

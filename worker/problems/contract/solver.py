@@ -63,6 +63,16 @@ class SolverSettings(Contract):
     )
     guard_iterations: int = Field(20, ge=1, le=1000, description="iterations above the threshold")
     guard_mu_max: float = Field(1.0, gt=0, le=1e6, description="IPOPT mu_max of the retry")
+    second_start: bool = Field(
+        True,
+        description="solve the first mesh a second time from a perturbed guess on the second "
+        "core and refine the better answer; the result reports both (robustness)",
+    )
+    warm_start_store: bool = Field(
+        True,
+        description="start each mesh from the nearest stored solution of the same problem "
+        "(the team's earlier results) when one is close enough",
+    )
 
     @field_serializer("ipopt_extra")
     def _set_options(self, v: IpoptNumericOptions) -> dict:

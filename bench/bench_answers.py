@@ -1,0 +1,180 @@
+"""Answers in seconds (issue 16): wall time from the start of a job's process to its first
+(preliminary) answer and to its stored result, build included, for the thesis problems at
+their default settings; with `--old CHECKOUT`, the same jobs in an older checkout of StartLab
+(today's default before this work) in the same run, and the ratio.
+
+    OMP_NUM_THREADS=1 .venv/bin/python bench/bench_answers.py predictive [--old ../old]
+    OMP_NUM_THREADS=1 .venv/bin/python bench/bench_answers.py tracking --source DIR [--old ..]
+    OMP_NUM_THREADS=1 .venv/bin/python bench/bench_answers.py standing [--old ..]
+
+Each job runs in a fresh process (as the worker's child per solve) through
+`worker.problems.entry.run_problem`, the job service's own entry; the queue's own overhead is
+bench/bench_job_roundtrip.py's (~50 ms). The compiled-object cache is a new directory per run,
+shared by the run's jobs (an install compiles once); the solution store is a new directory
+per "team". Scenarios (predictive): the default athlete on the empty cache and store; a new
+athlete within 3 % in height and mass with that result in the store; the same new athlete
+with an empty store; and in the old checkout the default athlete (to fill its cache) then the
+new athlete.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+CHILD = r"""
+import json, sys, time
+from pathlib import Path
+t0 = time.perf_counter()
+root, kind, settings, out, store = sys.argv[1:6]
+sys.path.insert(0, root)
+from worker.problems.entry import run_problem
+first = {}
+def progress(e):
+    if e.get("stage") == "preliminary" and not first:
+        first.update(t=time.perf_counter() - t0, objective=e.get("objective"))
+kw = {"store_dir": Path(store)} if store else {}
+summary = run_problem(kind, json.loads(settings), progress, Path(out), **kw)
+print(json.dumps({"t_total": time.perf_counter() - t0, "first": first}))
+"""
+
+NEW_ATHLETE = {"height_m": 1.82, "mass_kg": 92.0}  # +1.1 % height, +2.2 % mass
+
+
+def job(checkout: Path, kind: str, settings: dict, cache: Path, store: Path | None) -> dict:
+    """Run one job in a fresh process; its timings and the stored result's headline."""
+    with tempfile.TemporaryDirectory() as out:
+        env = {**os.environ, "STARTLAB_JIT_CACHE": str(cache), "PYTHONPATH": str(checkout)}
+        args = [str(checkout), kind, json.dumps(settings), out, str(store or "")]
+        r = subprocess.run(
+            [sys.executable, "-c", CHILD, *args],
+            env=env,
+            cwd=checkout,
+            capture_output=True,
+            text=True,
+        )
+        if r.returncode != 0:
+            raise RuntimeError(f"{kind} in {checkout} failed:\n{r.stderr[-2000:]}")
+        timing = json.loads(r.stdout.strip().splitlines()[-1])
+        meta = json.loads((Path(out) / "problem.json").read_text())
+    s, conv = meta["summary"], meta["convergence"]
+    return {
+        **timing,
+        "objective": s["objective"],
+        "converged": conv["converged"],
+        "optimal": s.get("optimal"),
+        "flagged": s.get("audit_flagged"),
+        "meshes": [
+            (
+                sum(m["n_intervals"].values())
+                if isinstance(m["n_intervals"], dict)
+                else m["n_intervals"],
+                m["iterations"],
+                round(m["t_build"] + m["t_solve"], 1),
+                (m.get("warm_start") or {}).get("distance"),
+            )
+            for m in conv["meshes"]
+        ],
+    }
+
+
+def show(label: str, r: dict, ref: dict | None = None) -> None:
+    first = r["first"].get("t")
+    ratio = ""
+    if ref is not None:
+        ratio = f"  old/new: converged {ref['t_total'] / r['t_total']:.2f}x"
+        if first:
+            ratio += f", first answer {ref['t_total'] / first:.1f}x"
+    first_s = f"{first:6.1f} s" if first else "   (none)"
+    print(
+        f"{label:<46} first {first_s}  result {r['t_total']:6.1f} s  obj {r['objective']:9.4f}"
+        f"  converged {r['converged']!s:<5} flagged {r['flagged']!s:<5}"
+        f"  meshes (N, it, s, warm distance) {r['meshes']}{ratio}",
+        flush=True,
+    )
+
+
+def predictive(args) -> None:
+    kind, base = "ergometer-predictive", {}
+    new = {"athlete": NEW_ATHLETE}
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        team, other = tmp / "store-team", tmp / "store-other"
+        r0 = job(ROOT, kind, base, tmp / "jit", team)
+        show("new: default athlete, empty cache and store", r0)
+        r1 = job(ROOT, kind, new, tmp / "jit", team)
+        r2 = job(ROOT, kind, new, tmp / "jit", other)
+        ref = None
+        if args.old:
+            old = Path(args.old).resolve()
+            show("old: default athlete, empty cache", job(old, kind, base, tmp / "jit-old", None))
+            ref = job(old, kind, new, tmp / "jit-old", None)
+            show("old: new athlete (+2 cm, +2 kg)", ref)
+        show("new: new athlete, stored neighbour (default)", r1, ref)
+        show("new: new athlete, empty store", r2, ref)
+
+
+def tracking(args) -> None:
+    from worker.problems import ErgometerPredictiveSettings, ProblemResult, run
+    from worker.problems import ergometer_predictive as ep
+    from worker.problems import ergometer_tracking as et
+
+    src = Path(args.source) if args.source else None
+    if src is not None and (src / "problem.json").is_file():
+        source = ProblemResult.load(src)
+    else:  # the free-hip model's own optimum at 33.5 kg m^2 (bench_problems.py's source)
+        t = time.perf_counter()
+        source = run(ep.PROBLEM, ErgometerPredictiveSettings(model="ergometer-free-minimal"))
+        print(f"synthetic source solved in {time.perf_counter() - t:.0f} s")
+        if src is not None:
+            source.save(src)
+    settings = {"trial": et.synthetic_trial(source, hip_offset=0.0)}
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        kind = "ergometer-tracking"
+        r0 = job(ROOT, kind, settings, tmp / "jit", tmp / "store")
+        show("new: tracking, empty cache and store", r0)
+        r1 = job(ROOT, kind, settings, tmp / "jit", tmp / "store2")
+        ref = None
+        if args.old:
+            old = Path(args.old).resolve()
+            show("old: tracking, empty cache", job(old, kind, settings, tmp / "jit-old", None))
+            ref = job(old, kind, settings, tmp / "jit-old", None)
+            show("old: tracking, cached objects", ref)
+        show("new: tracking, cached objects, empty store", r1, ref)
+
+
+def standing(args) -> None:
+    kind = "standing-start"
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        r0 = job(ROOT, kind, {}, tmp / "jit", tmp / "store")
+        ref = job(Path(args.old).resolve(), kind, {}, tmp / "jit-old", None) if args.old else None
+        if ref:
+            show("old: standing start, empty cache", ref)
+        show("new: standing start, empty cache and store", r0, ref)
+        new = {"athlete": NEW_ATHLETE}
+        show("new: new athlete, stored neighbour", job(ROOT, kind, new, tmp / "jit", tmp / "store"))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("problem", choices=["predictive", "tracking", "standing"])
+    ap.add_argument("--old", help="an older StartLab checkout to time the same jobs in")
+    ap.add_argument("--source", help="tracking: directory of the synthetic source result")
+    args = ap.parse_args()
+    print(f"{time.strftime('%Y-%m-%d %H:%M')}  {os.cpu_count()} cores", flush=True)
+    {"predictive": predictive, "tracking": tracking, "standing": standing}[args.problem](args)
+
+
+if __name__ == "__main__":
+    main()
