@@ -31,12 +31,21 @@ ensure_installed() {
   touch "$stamp"
 }
 
+ensure_mkl() {
+  # Optional: Intel MKL PARDISO as IPOPT's linear solver (STARTLAB_LINEAR_SOLVER=pardiso,
+  # worker/ocp/pardiso.py), installed without its dependencies (the sequential layer only).
+  [ "${STARTLAB_LINEAR_SOLVER:-mumps}" = "pardiso" ] || return 0
+  ls "$VENV"/lib/libmkl_rt.so* >/dev/null 2>&1 ||
+    "$VENV/bin/python" -m pip install -qq --no-deps "mkl==2026.2.2"
+  "$VENV/bin/python" -c 'from worker.ocp.pardiso import pardiso_library as p; print("PARDISO:", p() or "unavailable, using MUMPS")' >&2
+}
+
 export OMP_NUM_THREADS="${OMP_NUM_THREADS:-1}"
 cmd="${1:-help}"
 [ $# -gt 0 ] && shift
 case "$cmd" in
-  up)   ensure_installed; exec "$VENV/bin/startlab" up "$@" ;;
-  test) ensure_installed; exec "$VENV/bin/python" -m pytest -n "${STARTLAB_TEST_WORKERS:-2}" --dist loadfile "$@" ;;
+  up)   ensure_installed; ensure_mkl; exec "$VENV/bin/startlab" up "$@" ;;
+  test) ensure_installed; ensure_mkl; exec "$VENV/bin/python" -m pytest -n "${STARTLAB_TEST_WORKERS:-2}" --dist loadfile "$@" ;;
   help|-h|--help)
         sed -n '2,5p' "$0" | sed 's/^# \{0,1\}//' ;;
   *)    ensure_installed; exec "$VENV/bin/startlab" "$cmd" "$@" ;;

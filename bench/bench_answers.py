@@ -30,6 +30,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 os.environ.setdefault("OMP_NUM_THREADS", "1")
+sys.path.insert(0, str(ROOT))
+
+from worker.ocp.pardiso import find_mkl  # noqa: E402
 
 CHILD = r"""
 import json, sys, time
@@ -47,13 +50,17 @@ summary = run_problem(kind, json.loads(settings), progress, Path(out), **kw)
 print(json.dumps({"t_total": time.perf_counter() - t0, "first": first}))
 """
 
+PARDISO = {"STARTLAB_LINEAR_SOLVER": "pardiso"}  # worker/ocp/pardiso.py, when MKL is installed
 NEW_ATHLETE = {"height_m": 1.82, "mass_kg": 92.0}  # +1.1 % height, +2.2 % mass
 
 
-def job(checkout: Path, kind: str, settings: dict, cache: Path, store: Path | None) -> dict:
+def job(
+    checkout: Path, kind: str, settings: dict, cache: Path, store: Path | None, **env_extra: str
+) -> dict:
     """Run one job in a fresh process; its timings and the stored result's headline."""
     with tempfile.TemporaryDirectory() as out:
         env = {**os.environ, "STARTLAB_JIT_CACHE": str(cache), "PYTHONPATH": str(checkout)}
+        env.update(env_extra)
         args = [str(checkout), kind, json.dumps(settings), out, str(store or "")]
         r = subprocess.run(
             [sys.executable, "-c", CHILD, *args],
@@ -121,6 +128,9 @@ def predictive(args) -> None:
             show("old: new athlete (+2 cm, +2 kg)", ref)
         show("new: new athlete, stored neighbour (default)", r1, ref)
         show("new: new athlete, empty store", r2, ref)
+        if find_mkl() is not None:
+            r3 = job(ROOT, kind, new, tmp / "jit", tmp / "store-3", **PARDISO)
+            show("new: new athlete, empty store, MKL PARDISO", r3, ref)
 
 
 def tracking(args) -> None:

@@ -17,6 +17,7 @@ from backend.http.errors import ApiProblem
 from backend.jobs import service
 from backend.jobs.events import job_event_stream
 from backend.jobs.schemas import JOB_IN
+from backend.results.service import preliminary_folder
 from frontend.forms import FormError, FormField, attach_errors, fill, form_fields, parse
 from frontend.session import PageUser
 from frontend.web import render
@@ -171,15 +172,19 @@ def jobs(
 
 
 @router.get("/jobs/{job_id}")
-def job_page(request: Request, job_id: int, user: PageUser, db: DB) -> Response:
+def job_page(
+    request: Request, job_id: int, user: PageUser, db: DB, settings: AppSettings
+) -> Response:
     job = get_owned(db, Job, job_id, user)
     has_result = db.scalar(select(Result.id).where(Result.job_id == job.id)) is not None
+    has_preliminary = not has_result and preliminary_folder(settings, job) is not None
     children = list(db.scalars(scoped(Job, user).where(Job.parent_id == job.id).order_by(Job.id)))
     return render(
         request,
         "job.html",
         job=job,
         has_result=has_result,
+        has_preliminary=has_preliminary,
         children=children,
         title=KIND_TITLES.get(job.kind, job.kind),
         error=error_in_words(job.error),

@@ -20,7 +20,7 @@ from backend.compare.service import compare, measured_signals, trial_key
 from backend.db.models import Job, Result, Trial
 from backend.http.deps import DB, AppSettings, get_owned, scoped
 from backend.http.downloads import table_response
-from backend.results.service import result_folder, trajectory_frame
+from backend.results.service import preliminary_folder, result_folder, trajectory_frame
 from backend.storage import derived_bytes
 from backend.sync.service import SyncError
 from frontend.pages.jobs import KIND_TITLES
@@ -107,12 +107,15 @@ def result_page(
     trial_id: int | None = None,
 ) -> Response:
     job = get_owned(db, Job, job_id, user)
-    result = _result(db, job)
     crumbs = [("Simulations", "/jobs"), (f"Simulation {job.id}", f"/jobs/{job.id}")]
+    result = db.scalar(select(Result).where(Result.job_id == job.id))
+    if result is None and preliminary_folder(settings, job) is None:
+        raise HTTPException(404, f"simulation {job.id} has no result ({job.status.value})")
     if job.kind == SWEEP:
-        return _sweep_page(request, db, user, job, result, crumbs)
+        return _sweep_page(request, db, user, job, _result(db, job), crumbs)
     _, folder = result_folder(db, job_id, user, settings)
     meta = _metadata(folder)
+    summary = result.summary if result is not None else meta.get("summary", {})
     trials = list(db.scalars(scoped(Trial, user).order_by(Trial.id.desc())))
     chosen = trial_id if trial_id is not None else job.trial_id
     return render(
@@ -120,8 +123,9 @@ def result_page(
         "result.html",
         job=job,
         title=KIND_TITLES.get(job.kind, job.kind),
-        summary=result.summary,
-        headline=headline(job.kind, result.summary),
+        summary=summary,
+        preliminary=result is None,
+        headline=headline(job.kind, summary),
         convergence=meta.get("convergence", {}),
         audit=meta.get("audit", {}),
         trials=trials,

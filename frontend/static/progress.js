@@ -14,6 +14,10 @@ function show(p) {
   if (p.iteration !== undefined) {
     const obj = Number(p.objective);
     text.textContent = `mesh ${(p.mesh_step || 0) + 1} (${p.n_intervals} intervals), iteration ${p.iteration}, objective ${obj.toPrecision(5)}`;
+  } else if (p.stage === "preliminary") {
+    text.textContent = `first answer: objective ${Number(p.objective).toPrecision(5)}; refining`;
+    const link = document.getElementById("preliminary");
+    if (link) link.hidden = false;
   } else if (p.stage) {
     text.textContent = p.stage === "building" ? `building mesh ${(p.mesh_step || 0) + 1} (${p.n_intervals} intervals)` : p.stage;
   }

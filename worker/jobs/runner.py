@@ -31,6 +31,7 @@ from worker.problems.contract import SIMULATIONS
 
 log = logging.getLogger(__name__)
 PROGRESS_MIN_INTERVAL_S = 0.5  # IPOPT reports every iteration; the database needs far fewer
+KEPT_STAGES = ("building", "preliminary", "done")  # progress events never thinned out
 # Set when this process is told to stop (SIGTERM/SIGINT). `startlab up` stops the worker's
 # whole process group, so a solve's gcc dies with it and the solve fails: that failure is
 # the shutdown's, not the job's. The job is left running; its lease goes stale and the next
@@ -108,8 +109,9 @@ def _progress_writer(url: str, job_id: int, lease: _Lease) -> Callable[[dict[str
     def progress(data: dict[str, Any]) -> None:
         lease.check()
         now = time.monotonic()
-        final = data.get("percent") == 100
-        if now - last[0] < PROGRESS_MIN_INTERVAL_S and not final and last[0] > 0:
+        # a stage change is never thinned out (the preliminary answer's event above all)
+        keep = data.get("percent") == 100 or data.get("stage") in KEPT_STAGES
+        if now - last[0] < PROGRESS_MIN_INTERVAL_S and not keep and last[0] > 0:
             return
         last[0] = now
         with session_scope(url) as db:

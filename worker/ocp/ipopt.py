@@ -9,6 +9,7 @@ from dataclasses import asdict, dataclass, field
 import casadi as ca
 import numpy as np
 
+from .pardiso import ipopt_options as pardiso_options
 from .transcription import Transcription
 
 TIMED_FUNCTIONS = (
@@ -36,7 +37,8 @@ class IpoptOptions:
     mu_strategy: str = "adaptive"
     mu_init: float | None = None
     print_level: int = 0
-    linear_solver: str = "mumps"  # HSL is not available here
+    # HSL is not available here; "pardiso": MKL through worker/ocp/pardiso.py
+    linear_solver: str = "mumps"
     # MUMPS's own (permuting) scaling of the KKT matrix. Off by default: the transcription is
     # already scaled, and MUMPS's scaling on top of it cost iterations and time per iteration
     # (ocp README, "Findings").
@@ -59,6 +61,7 @@ class IpoptOptions:
         }
         if self.linear_solver == "mumps" and not self.mumps_scaling:
             o.update(mumps_permuting_scaling=0, mumps_scaling=0)
+        o.update(pardiso_options(self.linear_solver))  # library path (worker/ocp/pardiso.py)
         if self.mu_init is not None:
             o["mu_init"] = self.mu_init
         if self.max_cpu_time is not None:

@@ -36,6 +36,7 @@ from worker.proc import ForkedCall
 
 from .guess import Guess
 from .ipopt import Cancelled, IpoptOptions, IterationInfo, ProgressCallback
+from .pardiso import linear_solver
 from .problem import OCP
 from .result import Solution
 from .solve import solve
@@ -163,9 +164,12 @@ class DualBlowupGuard:
         return both
 
 
-def ipopt_options(settings: RefinementSettings, warm: bool) -> IpoptOptions:
-    """IPOPT options of one mesh; `warm`: a warm-started mesh (settings.warm_mu_init)."""
+def ipopt_options(settings: RefinementSettings, mesh_index: int) -> IpoptOptions:
+    """IPOPT options of mesh `mesh_index`; the later meshes are warm-started
+    (settings.warm_mu_init) and may use another linear solver (worker/ocp/pardiso.py)."""
+    warm = mesh_index > 0
     return IpoptOptions(
+        linear_solver=linear_solver(mesh_index),
         tol=settings.tol,
         constr_viol_tol=settings.constr_viol_tol,
         max_iter=settings.max_iter,
@@ -337,7 +341,7 @@ def _solve_guarded(
     """Solve one mesh under the dual blow-up guard: (solution, note, seconds lost). A tripped
     guard re-solves from the same start with ipopt mu_max = settings.guard_mu_max. Not applied
     from the start because it changes the iteration path of healthy solves (ocp README)."""
-    opts = ipopt_options(settings, warm=k > 0)
+    opts = ipopt_options(settings, k)
     if start is not None and start.nlp is not None:  # a stored solution with its multipliers
         opts = replace(opts, warm_start=True)
     common: dict = {

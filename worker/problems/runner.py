@@ -12,7 +12,7 @@ worker/ocp/mesh.py) with the problem settings' `SolverSettings`; `ProblemHooks` 
 - progress events for the job service (see `worker.problems.entry.run_problem`).
 - warm starts from the solution store (`store.py`): each mesh starts from the nearest stored
   solution of the same NLP (with its multipliers) when there is one close enough, and every
-  successful, unflagged mesh is kept for later jobs.
+  mesh IPOPT solved is kept for later jobs.
 - a preliminary answer: with several meshes, the first mesh's result is handed to
   `preliminary` (saved and announced by the job service) as soon as it exists, marked
   `summary.preliminary = true`; the converged answer replaces it.
@@ -206,7 +206,9 @@ class ProblemHooks(RefinementHooks):
         return self.problem.build(other, self.models, self.loose).guess
 
     def solved(self, mesh_index: int, solution: Solution, record: dict) -> None:
-        if self.store is not None and solution.success and not record["audit_flagged"]:
+        # a flagged mesh is no answer but still a good start: kept too (bench_store.py: the
+        # 50-interval mesh of the default athlete is often flagged, and it is the first start)
+        if self.store is not None and solution.success:
             nlp = solution._nlp
             if nlp is not None and self.key is not None:
                 self.store.put(self.key, self.features, nlp, solution.objective)

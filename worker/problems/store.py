@@ -1,5 +1,5 @@
-"""Solution store: every solved mesh of every result, kept to warm-start the next job from its
-nearest neighbour (issue 16, item 2).
+"""Solution store: every solved mesh of every result (IPOPT success, flagged or not), kept to
+warm-start the next job from its nearest neighbour (issue 16, item 2).
 
 What is kept per mesh: the scaled NLP vector and IPOPT's multipliers (lam_x, lam_g), the mesh's
 structure signature and the job's settings as features. A mesh's solution can start another
@@ -8,7 +8,7 @@ mesh, variable and constraint counts and scales (the `signature`, from the trans
 Among those, the nearest by `distance` (largest relative difference over the numeric settings
 that change the answer: athlete height and mass, segment overrides, strength, bicycle, duration,
 inertia, bounds; the solver's own settings do not count) is used when it is within
-`max_distance` (measured: bench/bench_store.py, README).
+`max_distance` (10 %: measured in bench/bench_store.py, README).
 
 Why the multipliers: a primal start alone, however close, costs IPOPT nearly a cold solve on
 these problems (bench/bench_restart.py: 279 iterations from the mesh's *own* solution, 5 with
@@ -39,7 +39,7 @@ log = logging.getLogger(__name__)
 LIBRARY = Path(__file__).with_name("library")  # default-athlete solutions shipped with StartLab
 # settings that do not change the NLP's answer, only how it is sought
 IGNORED = ("solver.", "guess_", "label", "name")
-MAX_DISTANCE = 0.10  # relative; measured in bench/bench_store.py (README)
+MAX_DISTANCE = 0.10  # relative; measured up to 10 % (bench_store.py): never > 1.2x slower than cold
 MAX_ENTRIES = 2000  # per signature; the oldest are removed beyond this
 
 
@@ -165,3 +165,24 @@ def _prune(d: Path, keep: int = MAX_ENTRIES) -> None:
     for old in files[keep:]:
         old.unlink(missing_ok=True)
         old.with_suffix(".npz").unlink(missing_ok=True)
+
+
+def build_library(kinds: Sequence[str]) -> None:
+    """Solve each problem `kind` at its default settings into LIBRARY (the shipped starts)."""
+    from .entry import PROBLEMS, settings_for
+    from .runner import run
+
+    for kind in kinds:
+        t = time.perf_counter()
+        s = settings_for(kind, {})
+        pr = run(PROBLEMS[kind], s, store=SolutionStore([], writable=LIBRARY))
+        print(
+            f"{kind}: objective {pr.summary['objective']:.4f}, converged "
+            f"{pr.convergence['converged']}, {time.perf_counter() - t:.0f} s -> {LIBRARY}"
+        )
+
+
+if __name__ == "__main__":  # python -m worker.problems.store ergometer-predictive ...
+    import sys
+
+    build_library(sys.argv[1:] or ["ergometer-predictive"])

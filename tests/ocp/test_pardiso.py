@@ -1,0 +1,45 @@
+"""MKL PARDISO through IPOPT's runtime PARDISO interface (worker/ocp/pardiso.py): chosen only
+by the worker's configuration, never on the first mesh, MUMPS whenever it is unavailable; and,
+where MKL is installed, the same optimum as MUMPS."""
+
+from __future__ import annotations
+
+import pytest
+
+from worker.ocp import pardiso
+from worker.problems import ErgometerPredictiveSettings, SolverSettings, run
+from worker.problems import ergometer_predictive as ep
+
+
+@pytest.fixture(autouse=True)
+def fresh_library_lookup():
+    pardiso.pardiso_library.cache_clear()
+    yield
+    pardiso.pardiso_library.cache_clear()
+
+
+def test_mumps_unless_the_worker_asks_for_pardiso(monkeypatch):
+    monkeypatch.delenv(pardiso.SOLVER_ENV, raising=False)
+    assert [pardiso.linear_solver(k) for k in range(3)] == ["mumps"] * 3
+    monkeypatch.setenv(pardiso.SOLVER_ENV, "hsl")
+    assert pardiso.linear_solver(1) == "mumps"
+
+
+def test_no_mkl_means_mumps(monkeypatch, tmp_path):
+    monkeypatch.setenv(pardiso.SOLVER_ENV, "pardiso")
+    monkeypatch.setenv(pardiso.MKL_ENV, str(tmp_path / "libmkl_rt.so.missing"))
+    assert pardiso.pardiso_library() is None
+    assert pardiso.linear_solver(1) == "mumps"
+
+
+@pytest.mark.skipif(pardiso.find_mkl() is None, reason="MKL (pip install --no-deps mkl) absent")
+def test_pardiso_refines_to_the_optimum_mumps_finds(monkeypatch):
+    solver = SolverSettings(mesh=15, max_meshes=3, jit=False, second_start=False)
+    s = ErgometerPredictiveSettings(duration=1.0, guess_final_angle=4.0, solver=solver)
+    monkeypatch.setenv(pardiso.SOLVER_ENV, "mumps")
+    ref = run(ep.PROBLEM, s)
+    monkeypatch.setenv(pardiso.SOLVER_ENV, "pardiso")
+    assert pardiso.linear_solver(0) == "mumps" and pardiso.linear_solver(1) == "pardiso"
+    got = run(ep.PROBLEM, s)
+    assert got.summary["success"] and got.convergence["converged"]
+    assert got.summary["objective"] == pytest.approx(ref.summary["objective"], rel=1e-4)
