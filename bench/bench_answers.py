@@ -6,6 +6,7 @@ their default settings; with `--old CHECKOUT`, the same jobs in an older checkou
     OMP_NUM_THREADS=1 .venv/bin/python bench/bench_answers.py predictive [--old ../old]
     OMP_NUM_THREADS=1 .venv/bin/python bench/bench_answers.py tracking --source DIR [--old ..]
     OMP_NUM_THREADS=1 .venv/bin/python bench/bench_answers.py standing [--old ..]
+    OMP_NUM_THREADS=1 .venv/bin/python bench/bench_answers.py sweep [--old ..]
 
 Each job runs in a fresh process (as the worker's child per solve) through
 `worker.problems.entry.run_problem`, the job service's own entry; the queue's own overhead is
@@ -176,14 +177,75 @@ def standing(args) -> None:
         show("new: new athlete, stored neighbour", job(ROOT, kind, new, tmp / "jit", tmp / "store"))
 
 
+SWEEP_BASE = {"duration": 2.0, "solver": {"second_start": False}}
+SWEEP_GRID = [  # 4 initial crank angles x 4 crank lengths, in the order a sweep creates them
+    {"initial_crank": [a, a], "bicycle": {"crank_length": c}}
+    for a in (1.1, 1.2, 1.3, 1.4)
+    for c in (0.165, 0.1675, 0.17, 0.1725)
+]
+
+
+def _merged(point: dict) -> dict:
+    out = json.loads(json.dumps(SWEEP_BASE))
+    for k, v in point.items():
+        out[k] = {**out.get(k, {}), **v} if isinstance(v, dict) else v
+    return out
+
+
+def sweep(args) -> None:
+    """16 ergometer predictive points (2 s sprints: initial crank angle x crank length; the
+    ergometer has no gear, the standing start's 10-minute points would take hours here) as
+    16 cold solves in a row, then as a sweep on 2 workers (two job processes at a time, in
+    grid order, the team's store shared, as the job service runs a sweep's points)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    kind = "ergometer-predictive"
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        job(ROOT, kind, _merged(SWEEP_GRID[0]), tmp / "jit", None)  # compile once, untimed
+        old = Path(args.old).resolve() if args.old else ROOT
+        cold_settings = [_merged(p) for p in SWEEP_GRID]
+        for c in cold_settings:
+            if args.old:  # a setting the old contract does not know
+                c["solver"].pop("second_start")
+            else:  # the new code without its store and second start
+                c["solver"]["warm_start_store"] = False
+        cache = tmp / ("jit-old" if args.old else "jit")
+        if args.old:
+            job(old, kind, cold_settings[0], cache, None)  # compile once, untimed
+        t = time.perf_counter()
+        cold = [job(old, kind, c, cache, None) for c in cold_settings]
+        t_cold = time.perf_counter() - t
+        store = tmp / "store"
+        t = time.perf_counter()
+        with ThreadPoolExecutor(2) as pool:
+            warm = list(
+                pool.map(lambda p: job(ROOT, kind, _merged(p), tmp / "jit", store), SWEEP_GRID)
+            )
+        t_warm = time.perf_counter() - t
+        label = "old checkout" if args.old else "new code, no store, no second start"
+        it_cold = sum(m[1] for r in cold for m in r["meshes"])
+        it_warm = sum(m[1] for r in warm for m in r["meshes"])
+        n_warm = sum(1 for r in warm for m in r["meshes"] if m[3] is not None)
+        conv = sum(r["converged"] for r in warm), sum(r["converged"] for r in cold)
+        print(
+            f"16 cold solves in a row ({label}): {t_cold:.1f} s, {it_cold} iterations; "
+            f"sweep on 2 workers with the store: {t_warm:.1f} s, {it_warm} iterations, "
+            f"{n_warm} meshes warm-started; speed-up {t_cold / t_warm:.2f}x; converged "
+            f"{conv[0]}/16 vs {conv[1]}/16",
+            flush=True,
+        )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("problem", choices=["predictive", "tracking", "standing"])
+    ap.add_argument("problem", choices=["predictive", "tracking", "standing", "sweep"])
     ap.add_argument("--old", help="an older StartLab checkout to time the same jobs in")
     ap.add_argument("--source", help="tracking: directory of the synthetic source result")
     args = ap.parse_args()
     print(f"{time.strftime('%Y-%m-%d %H:%M')}  {os.cpu_count()} cores", flush=True)
-    {"predictive": predictive, "tracking": tracking, "standing": standing}[args.problem](args)
+    run = {"predictive": predictive, "tracking": tracking, "standing": standing, "sweep": sweep}
+    run[args.problem](args)
 
 
 if __name__ == "__main__":

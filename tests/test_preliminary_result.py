@@ -25,7 +25,12 @@ def _running_job(settings, team_id: int) -> int:
         return job.id
 
 
-def test_the_api_serves_the_first_mesh_while_the_job_refines(client, coach, deployment):
+def test_the_api_serves_the_first_mesh_while_the_job_refines(client, coach, deployment, app):
+    from fastapi.testclient import TestClient
+
+    browser = TestClient(app)  # its own cookie jar: the dashboard's session
+    r = browser.post("/login", data={"email": coach.email, "password": coach.password})
+    assert r.status_code in (200, 303), r.text
     job_id = _running_job(deployment, coach.team_id)
     url = f"/api/jobs/{job_id}/result"
     assert client.get(url, headers=coach.headers).status_code == 404
@@ -39,7 +44,8 @@ def test_the_api_serves_the_first_mesh_while_the_job_refines(client, coach, depl
         traj = client.get(f"{url}/trajectory?format=csv", headers=coach.headers)
         ok = traj.status_code == 200
         seen["trajectory"] = pd.read_csv(io.StringIO(traj.text)) if ok else None
-        seen["page"] = client.get(f"/results/{job_id}", headers=coach.headers).text
+        seen["page"] = browser.get(f"/results/{job_id}").text
+        seen["job_page"] = browser.get(f"/jobs/{job_id}").text
 
     out = result_dir(deployment.files_dir, coach.team_id, job_id)
     final = run_problem("ergometer-predictive", SMALL, progress, out)
@@ -49,6 +55,9 @@ def test_the_api_serves_the_first_mesh_while_the_job_refines(client, coach, depl
     assert body["summary"]["mesh"] == {"ride": 15}
     assert "trajectory_ride.parquet" in body["files"] and body["phases"] == ["ride"]
     assert len(seen["trajectory"]) == 2 * 15 + 1  # Hermite-Simpson points of the first mesh
+    assert 'id="preliminary-notice"' in seen["page"]  # the dashboard says what it shows
+    assert "Open the preliminary answer" in seen["job_page"]
+    assert 'id="preliminary" hidden' not in seen["job_page"]
     assert final["mesh"] == {"ride": 30}
     assert not (out / "preliminary").exists()  # the final answer replaced it
 

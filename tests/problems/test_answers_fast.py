@@ -127,3 +127,18 @@ def test_no_second_start_when_switched_off():
     s = short()
     s.solver.second_start = False
     assert run(ep.PROBLEM, s).summary["robustness"] is None
+
+
+def test_sweep_points_leave_the_second_core_to_the_next_point():
+    from worker.problems.contract import SweepSettings
+
+    sweep = SweepSettings(
+        kind="ergometer-predictive", base={"duration": 2.0}, grid={"crank_load": [0.0, 5.0]}
+    )
+    assert [s.solver.second_start for _, s in sweep.expand()] == [False, False]
+    asked = SweepSettings(
+        kind="ergometer-predictive",
+        base={"solver": {"second_start": True}},
+        grid={"crank_load": [0.0]},
+    )
+    assert asked.expand()[0][1].solver.second_start is True

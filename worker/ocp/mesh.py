@@ -209,19 +209,26 @@ def solve_refined(
         start = hooks.start(k, stage.ocp, mesh, stage.guess if prev is None else prev.to_guess())
         second = None
         if k == 0 and settings.second_start and (start is None or start.nlp is None):
-            second = _second_start(hooks, stage.ocp, mesh, settings, saved_settings)
+            second = SecondStart(hooks, stage.ocp, mesh, settings, saved_settings)
         try:
             solution, guard_note, t_lost = _solve_guarded(
-                stage.ocp, mesh, start, settings, callback, k, saved_settings
+                stage.ocp,
+                mesh,
+                start,
+                settings,
+                second.around(callback) if second is not None else callback,
+                k,
+                saved_settings,
             )
             st = solution.stats
             if st["cancelled"]:
                 raise Cancelled(f"cancelled on mesh {k} after {st['iterations']} iterations")
             check = hooks.check(solution)
             robust = None
-            if second is not None:
+            other = second.result() if second is not None else None
+            if other is not None:
                 solution, check, robust = _better_start(
-                    hooks, solution, check, second.result(), stage.ocp, mesh, settings, callback
+                    hooks, solution, check, other, stage.ocp, mesh, settings, callback
                 )
                 st = solution.stats
         finally:
@@ -276,18 +283,41 @@ def solve_refined(
     return solution
 
 
-def _second_start(
-    hooks: RefinementHooks, ocp: OCP, mesh, settings: RefinementSettings, saved: dict | None
-) -> ForkedCall | None:
+class SecondStart:
     """The first mesh solved from the problem's perturbed guess in a forked child (module
-    docstring); None when the problem has no second guess."""
-    guess = hooks.second_guess()
-    if guess is None:
-        return None
+    docstring). Forked at the main solve's first iteration, once its NLP is built: the
+    compiled objects are then in the cache, and the child loads them instead of compiling
+    them a second time beside the parent."""
 
-    def solve_second() -> dict:
-        sol, _, _ = _solve_guarded(ocp, mesh, guess, settings, None, 0, saved)
-        flagged = hooks.check(sol).flagged
+    def __init__(
+        self,
+        hooks: RefinementHooks,
+        ocp: OCP,
+        mesh,
+        settings: RefinementSettings,
+        saved: dict | None,
+    ) -> None:
+        self.hooks, self.ocp, self.mesh, self.settings, self.saved = (
+            hooks,
+            ocp,
+            mesh,
+            settings,
+            saved,
+        )
+        self.call: ForkedCall | None = None
+        self.started = False
+
+    def start(self) -> None:
+        if self.started:
+            return
+        self.started = True
+        guess = self.hooks.second_guess()
+        if guess is not None:
+            self.call = ForkedCall(lambda: self._solve(guess))
+
+    def _solve(self, guess: Guess) -> dict:
+        sol, _, _ = _solve_guarded(self.ocp, self.mesh, guess, self.settings, None, 0, self.saved)
+        flagged = self.hooks.check(sol).flagged
         return {
             "objective": sol.objective,
             "ok": bool(sol.success and not flagged),
@@ -296,21 +326,35 @@ def _second_start(
             "nlp": sol._nlp,
         }
 
-    return ForkedCall(solve_second)
+    def around(self, callback: ProgressCallback | None) -> ProgressCallback:
+        def cb(info: IterationInfo):
+            self.start()
+            return callback(info) if callback is not None else None
+
+        return cb
+
+    def result(self) -> dict | None:
+        """The child's answer (started now if the main solve never iterated); None when the
+        problem has no second guess."""
+        self.start()
+        return self.call.result() if self.call is not None else None  # type: ignore[return-value]
+
+    def kill(self) -> None:
+        if self.call is not None:
+            self.call.kill()
 
 
 def _better_start(
     hooks: RefinementHooks,
     solution: Solution,
     check: MeshCheck,
-    other: object,
+    other: dict,
     ocp: OCP,
     mesh,
     settings: RefinementSettings,
     callback: ProgressCallback | None,
 ) -> tuple[Solution, MeshCheck, dict]:
     """Keep the better of the main solution and the second start's (module docstring)."""
-    assert isinstance(other, dict)
     first_ok = solution.success and not check.flagged
     a, b = solution.objective, other["objective"]
     use_second = other["ok"] and (not first_ok or b < a - 1e-9 * max(abs(a), 1.0))
