@@ -7,6 +7,7 @@ import contextlib
 import ctypes
 import os
 import pickle
+import select
 import signal
 from collections.abc import Callable
 
@@ -45,6 +46,13 @@ class ForkedCall:
             os._exit(0)
         os.close(write)
         self._read: int | None = read
+
+    def wait(self, timeout_s: float) -> bool:
+        """True once the child's result can be read (it wrote it or ended), within timeout_s."""
+        if self._read is None:
+            return True
+        ready, _, _ = select.select([self._read], [], [], max(timeout_s, 0.0))
+        return bool(ready)
 
     def result(self) -> object:
         """Wait for the child; its return value, or RuntimeError with its failure."""

@@ -12,8 +12,10 @@ solves the same NLP from the problem's perturbed guess (`RefinementHooks.second_
 the second core while this process solves the main one; the better successful, unflagged
 answer is refined (the child's, if better, re-solved here from its point and multipliers, a few
 iterations) and both objectives and their relative spread go into the first mesh's record
-(`second_start`). These problems have many local optima: the spread says how much the answer
-depends on the start.
+(`second_start`). The main answer is announced (`RefinementHooks.solved`) before waiting for
+the child, which gets at most as long again as the main solve took (>= MIN_WAIT_S) and is
+stopped past that (`stopped`). These problems have many local optima: the spread says how
+much the answer depends on the start.
 
 Convergence: the objectives of two consecutive tight (not relaxed) meshes differ by less than
 `objective_rtol` (relative, |J| floored at OBJECTIVE_FLOOR), the last one's path error
@@ -41,6 +43,9 @@ from .problem import OCP
 from .result import Solution
 from .solve import solve
 
+# the second start may run past the main solve by at most the main solve's time, and at least
+# this long: the first answer never waits for it, the refinement only this long
+MIN_WAIT_S = 5.0
 OBJECTIVE_FLOOR = 1e-8  # absolute scale of the relative objective change for objectives near 0
 
 
@@ -220,45 +225,35 @@ def solve_refined(
                 k,
                 saved_settings,
             )
-            st = solution.stats
-            if st["cancelled"]:
-                raise Cancelled(f"cancelled on mesh {k} after {st['iterations']} iterations")
+            if solution.stats["cancelled"]:
+                n_it = solution.stats["iterations"]
+                raise Cancelled(f"cancelled on mesh {k} after {n_it} iterations")
             check = hooks.check(solution)
-            robust = None
-            other = second.result() if second is not None else None
-            if other is not None:
-                solution, check, robust = _better_start(
+
+            extra = {"t_model": t_model, "t_lost": t_lost, "guard": guard_note}
+            previous = None if stage.relaxed else prev_tight
+            change = _change(solution, previous)
+            rec = _mesh_record(k, n_int, solution, check, change, stage.relaxed, None, extra)
+            if second is not None:
+                # the first answer does not wait for the second start; it is replaced if
+                # the second start's is better
+                hooks.solved(k, solution, rec)
+                other = second.result(timeout_s=max(solution.stats["t_solve"], MIN_WAIT_S))
+                chosen, check, robust = _better_start(
                     hooks, solution, check, other, stage.ocp, mesh, settings, callback
                 )
-                st = solution.stats
+                change = _change(chosen, previous)
+                rec = _mesh_record(k, n_int, chosen, check, change, stage.relaxed, robust, extra)
+                if chosen is not solution:
+                    hooks.solved(k, chosen, rec)
+                solution = chosen
+            else:
+                hooks.solved(k, solution, rec)
         finally:
             if second is not None:
                 second.kill()
-        change = None
-        if not stage.relaxed and prev_tight is not None:
-            change = abs(solution.objective - prev_tight.objective) / max(
-                abs(solution.objective), OBJECTIVE_FLOOR
-            )
-        records.append(
-            {
-                "mesh_index": k,
-                "n_intervals": n_int,
-                "objective": solution.objective,
-                "iterations": st["iterations"],
-                "status": st["status"],
-                "success": st["success"],
-                "max_defect": solution.accuracy["max_defect"],
-                "max_path_violation": solution.accuracy["max_path_violation"],
-                "objective_change": change,
-                **check.record,
-                "t_build": st["t_build"] + t_model,
-                "t_solve": st["t_solve"] + t_lost,  # a guarded mesh: both attempts
-                "guard": guard_note,
-                "relaxed": stage.relaxed,
-                "second_start": robust if k == 0 else None,
-            }
-        )
-        hooks.solved(k, solution, records[-1])
+        records.append(rec)
+        st = solution.stats
         if (
             change is not None
             and change < settings.objective_rtol
@@ -333,11 +328,25 @@ class SecondStart:
 
         return cb
 
-    def result(self) -> dict | None:
-        """The child's answer (started now if the main solve never iterated); None when the
-        problem has no second guess."""
+    def result(self, timeout_s: float) -> dict | None:
+        """The child's answer within `timeout_s` (started now if the main solve never
+        iterated); None when the problem has no second guess. A child still solving then is
+        stopped: {"ok": False, "stopped": True, ...}."""
         self.start()
-        return self.call.result() if self.call is not None else None  # type: ignore[return-value]
+        if self.call is None:
+            return None
+        t = time.perf_counter()
+        if not self.call.wait(timeout_s):
+            self.call.kill()
+            return {
+                "objective": None,
+                "ok": False,
+                "stopped": True,
+                "iterations": None,
+                "t": time.perf_counter() - t + timeout_s,
+                "nlp": None,
+            }
+        return self.call.result()  # type: ignore[return-value]
 
     def kill(self) -> None:
         if self.call is not None:
@@ -348,13 +357,15 @@ def _better_start(
     hooks: RefinementHooks,
     solution: Solution,
     check: MeshCheck,
-    other: dict,
+    other: dict | None,
     ocp: OCP,
     mesh,
     settings: RefinementSettings,
     callback: ProgressCallback | None,
-) -> tuple[Solution, MeshCheck, dict]:
+) -> tuple[Solution, MeshCheck, dict | None]:
     """Keep the better of the main solution and the second start's (module docstring)."""
+    if other is None:  # the problem has no second guess
+        return solution, check, None
     first_ok = solution.success and not check.flagged
     a, b = solution.objective, other["objective"]
     use_second = other["ok"] and (not first_ok or b < a - 1e-9 * max(abs(a), 1.0))
@@ -363,7 +374,8 @@ def _better_start(
         "ok": [first_ok, other["ok"]],
         "iterations_second": other["iterations"],
         "t_second": other["t"],
-        "spread": abs(a - b) / max(abs(a), abs(b), OBJECTIVE_FLOOR),
+        "stopped": bool(other.get("stopped")),  # over its time (MIN_WAIT_S, module docstring)
+        "spread": abs(a - b) / max(abs(a), abs(b), OBJECTIVE_FLOOR) if b is not None else None,
         "chosen": 1 if use_second else 0,
     }
     if use_second:
@@ -371,6 +383,46 @@ def _better_start(
         solution, _, _ = _solve_guarded(ocp, mesh, start, settings, callback, 0, solution.settings)
         check = hooks.check(solution)
     return solution, check, record
+
+
+def _change(solution: Solution, previous: Solution | None) -> float | None:
+    """Relative objective change from the previous tight mesh (None: nothing to compare)."""
+    if previous is None:
+        return None
+    return abs(solution.objective - previous.objective) / max(
+        abs(solution.objective), OBJECTIVE_FLOOR
+    )
+
+
+def _mesh_record(
+    k: int,
+    n_int: dict,
+    sol: Solution,
+    chk: MeshCheck,
+    change: float | None,
+    relaxed: bool,
+    robust: dict | None,
+    extra: dict,
+) -> dict:
+    """One mesh's entry of the convergence report."""
+    st = sol.stats
+    return {
+        "mesh_index": k,
+        "n_intervals": n_int,
+        "objective": sol.objective,
+        "iterations": st["iterations"],
+        "status": st["status"],
+        "success": st["success"],
+        "max_defect": sol.accuracy["max_defect"],
+        "max_path_violation": sol.accuracy["max_path_violation"],
+        "objective_change": change,
+        **chk.record,
+        "t_build": st["t_build"] + extra["t_model"],
+        "t_solve": st["t_solve"] + extra["t_lost"],  # a guarded mesh: both attempts
+        "guard": extra["guard"],
+        "relaxed": relaxed,
+        "second_start": robust,
+    }
 
 
 def _solve_guarded(
