@@ -241,21 +241,19 @@ def result_figures(
         figs.append(figure(f"{title} vs time", "time (s)", y_label, tr_t, shapes))
         figs.append(figure(f"{title} vs crank angle", "crank angle travelled (rev)", y_label, tr_a))
 
+    def overlay(column: str | None, name: str, unit) -> list[tuple]:  # noqa: ANN001
+        """The measured trace of `column` for `pair`, on the simulation's clock ([] if none)."""
+        if measured is None or column not in measured:
+            return []
+        m = measured
+        return [
+            (m["t"].to_numpy() + shift, m["travelled"].to_numpy(), m[column].to_numpy(), name, unit)
+        ]
+
     for col, title, unit, label in SIGNALS:
         if col not in frame:
             continue
-        meas = []
-        mcol = MEASURED_OF.get(col)
-        if measured is not None and mcol in measured:
-            meas.append(
-                (
-                    measured["t"].to_numpy() + shift,
-                    measured["travelled"].to_numpy(),
-                    measured[mcol].to_numpy(),
-                    "measured",
-                    unit,
-                )
-            )
+        meas = overlay(MEASURED_OF.get(col), "measured", unit)
         pair(
             title,
             f"{title} ({label})",
@@ -276,18 +274,7 @@ def result_figures(
         ]
         if f"joint_angle_{j}_l" in frame:
             sim.append((frame[f"joint_angle_{j}_l"].to_numpy(), "simulated left", LEFT, DEG))
-        meas = []
-        mcol = f"right_{j}"
-        if measured is not None and mcol in measured:
-            meas.append(
-                (
-                    measured["t"].to_numpy() + shift,
-                    measured["travelled"].to_numpy(),
-                    measured[mcol].to_numpy(),
-                    "measured right",
-                    DEG,
-                )
-            )
+        meas = overlay(f"right_{j}", "measured right", DEG)
         pair(f"{j.capitalize()} angle", f"{j} angle (°)", sim, meas)
     for j in JOINTS:
         suffix = "_r" if f"active_torque_{j}_r" in frame else ""
