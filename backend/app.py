@@ -17,6 +17,7 @@ from backend.db.migrate import ensure_schema
 from backend.health.router import router as health
 from backend.http import errors
 from backend.http.headers import SecurityHeaders
+from backend.http.limits import BodyLimit
 from backend.jobs.router import router as jobs
 from backend.recordings.router import router as recordings
 from backend.results.router import router as results
@@ -55,6 +56,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.include_router(router, responses=errors.ERROR_RESPONSES)
 
     frontend.install(app)
-    app.add_middleware(SecurityHeaders)
+    app.add_middleware(BodyLimit, max_bytes=settings.body_max_bytes)
+    app.add_middleware(SecurityHeaders)  # outermost: also on the limit's own 413
 
     return app

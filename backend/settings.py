@@ -34,6 +34,9 @@ class Settings(BaseSettings):
     data_dir: Path = Field(default=Path("var"), alias="DATA_DIR")
     secret_key: str = Field(default=DEV_SECRET_KEY, alias="SECRET_KEY")
     upload_max_bytes: int = Field(default=512 * 1024 * 1024, alias="UPLOAD_MAX_BYTES", gt=0)
+    # every other request body (JSON, forms): a tracking job's inline trial of 60 s at 1 kHz
+    # is ~7 MB of JSON
+    body_max_bytes: int = Field(default=16 * 1024 * 1024, alias="BODY_MAX_BYTES", gt=0)
     worker_concurrency: int = Field(default=1, alias="WORKER_CONCURRENCY", ge=1, le=64)
     # embedded | dev | production; derived when unset (see `mode`).
     env: Mode | None = Field(default=None, alias="STARTLAB_ENV")

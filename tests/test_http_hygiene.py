@@ -72,3 +72,31 @@ def test_csv_cells_that_a_spreadsheet_would_run_are_neutralised():
     assert safe_filename('../../etc/pass"wd;.csv') == "pass_wd_.csv"
     assert safe_filename("C:\\Users\\x\\trial.csv") == "trial.csv"
     assert safe_filename("") == "file"
+
+
+def _athletes(client, coach) -> int:  # noqa: ANN001
+    return client.get("/api/athletes", headers=coach.headers).json()["total"]
+
+
+def test_a_json_body_over_the_limit_is_refused_before_any_route_reads_it(client, coach, deployment):
+    limit = deployment.body_max_bytes
+    before = _athletes(client, coach)
+    big = {"name": "x", "sex": "male", "height_m": 1.8, "mass_kg": 80, "notes": "a" * limit}
+    r = client.post("/api/athletes", headers=coach.headers, json=big)
+    assert r.status_code == 413
+    assert r.headers["content-type"] == "application/problem+json"
+    assert str(limit) in r.json()["detail"]
+    assert r.headers["x-content-type-options"] == "nosniff"
+
+    def chunks():  # no Content-Length: counted as it arrives
+        yield b'{"name": "x", "notes": "'
+        for _ in range(limit // 65536 + 2):
+            yield b"a" * 65536
+        yield b'"}'
+
+    headers = {**coach.headers, "content-type": "application/json"}
+    r = client.post("/api/athletes", headers=headers, content=chunks())
+    assert r.status_code == 413
+    assert _athletes(client, coach) == before
+    ok = {"name": "Under the limit", "sex": "male", "height_m": 1.8, "mass_kg": 80}
+    assert client.post("/api/athletes", headers=coach.headers, json=ok).status_code == 201
