@@ -142,3 +142,13 @@ def test_sweep_points_leave_the_second_core_to_the_next_point():
         grid={"crank_load": [0.0]},
     )
     assert asked.expand()[0][1].solver.second_start is True
+
+
+def test_a_repeated_job_starts_from_its_stored_answer_and_ends_there(tmp_path):
+    store = SolutionStore([tmp_path], writable=tmp_path)
+    first = run(ep.PROBLEM, short(), store=store)
+    again = run(ep.PROBLEM, short(), store=store)
+    assert all(m["warm_start"]["distance"] == 0.0 for m in again.convergence["meshes"])
+    assert again.result.objective == pytest.approx(first.result.objective, rel=1e-6)
+    n_first = sum(m["iterations"] for m in first.convergence["meshes"])
+    assert sum(m["iterations"] for m in again.convergence["meshes"]) < n_first / 3
