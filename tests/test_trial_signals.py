@@ -149,3 +149,22 @@ def test_tracking_job_takes_its_measured_trial_from_the_synced_streams(
     t_true = np.interp(data["crank"], true["crank_angle_rad"][moving], true["time_s"][moving])
     knee = np.interp(t_true, true["time_s"], true["right_knee_rad"])
     assert np.degrees(np.sqrt(np.mean((np.asarray(data["knee"]) - knee) ** 2))) < 2.0
+
+
+def test_the_neutral_pose_capture_is_known_by_its_header_not_its_name(client, coach, synthetic):  # noqa: ANN001, F811
+    folder, truth = synthetic
+    renamed = folder.parent / f"{folder.name}-renamed"
+    renamed.mkdir(exist_ok=True)
+    for path in folder.glob("*.csv"):  # "# trial: neutral pose" stays in the file
+        name = "goniometer_static.csv" if path.name == "goniometer_neutral.csv" else path.name
+        (renamed / name).write_bytes(path.read_bytes())
+    assert "neutral pose" in (renamed / "goniometer_static.csv").read_text()[:400]
+    trial_id, _ = upload_trial(client, coach, renamed)
+    assert client.post(f"/api/trials/{trial_id}/sync", headers=coach.headers).status_code == 200
+    r = client.get(f"/api/trials/{trial_id}/signals", headers=coach.headers)
+    measured = pd.read_csv(io.StringIO(r.text))
+    true = pd.read_parquet(folder / "truth.parquet")
+    moving = measured["t"].to_numpy() > truth["release_s"]
+    t = measured["t"].to_numpy()[moving]
+    e = measured["right_knee"].to_numpy()[moving] - _at(true, "right_knee_rad", t)
+    assert np.degrees(np.sqrt(np.nanmean(e**2))) < 1.0

@@ -40,6 +40,14 @@ from backend.storage import derived_frame
 from backend.sync.service import SyncError
 
 
+def is_neutral_capture(rec: Recording) -> bool:
+    """A neutral-pose capture (standing straight: every joint angle 0, Table 3.2), not the
+    trial itself: its header says so (`# trial: neutral pose`, docs/csv-schemas.md), or, for a
+    file without that header, its name says "neutral"."""
+    trial = str(rec.validation.get("metadata", {}).get("trial", ""))
+    return "neutral" in trial.lower() or "neutral" in rec.original_filename.lower()
+
+
 class _Trial:
     def __init__(self, db: Session, trial: Trial, files_dir: Path) -> None:
         self.files_dir = files_dir
@@ -58,7 +66,7 @@ class _Trial:
         for s in self.streams:
             rec = next(r for r in self.recs if r.id == s.recording_id)
             cols = s.columns.get("channels", [])
-            if "neutral" in rec.original_filename.lower():
+            if is_neutral_capture(rec):
                 continue
             if s.name == name and (column is None or column in cols):
                 return s, rec
@@ -147,7 +155,7 @@ def _measure(tr: _Trial, gyro_axis: str) -> pd.DataFrame:
                 for r in tr.recs
                 if r.id != gonio[1].id
                 and r.device_kind == gonio[1].device_kind
-                and "neutral" in r.original_filename
+                and is_neutral_capture(r)
             ),
             None,
         )
