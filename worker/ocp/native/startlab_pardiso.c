@@ -7,12 +7,13 @@
  * service use). What differs between the two APIs:
  * - pardisoinit: MKL takes (pt, mtype, iparm), no solver/dparm/error;
  * - pardiso: MKL has no dparm;
- * - iparm: IPOPT sets Basel values; MKL gets its own, mapped as IPOPT's built-in MKL interface
- *   does: ordering, overwrite-rhs, refinement steps and pivot perturbation as given, scaling
- *   and weighted matching on/off (MKL knows 0/1), Bunch-Kaufman pivoting iparm[20] = 1
- *   (Basel's 3 is not an MKL value), one-based indices; the outputs IPOPT reads (refinement
- *   steps, perturbed pivots, factor size, inertia: iparm[6], [13], [16], [17], [21], [22])
- *   are copied back.
+ * - iparm: MKL gets the values IPOPT's own MKL interface (IpPardisoMKLSolverInterface.cpp)
+ *   sets, which are the ones its Basel interface passes here for ordering, overwrite-rhs,
+ *   refinement steps, pivot perturbation (10^-12), scaling (2), weighted matching (the
+ *   pardiso_matching_strategy) and Bunch-Kaufman pivoting (3); not Basel's processor count
+ *   (MKL: reserved, 0) nor its iparm[29]; one-based indices. The outputs IPOPT reads
+ *   (refinement steps, perturbed pivots, factor size, inertia: iparm[6], [13], [16], [17],
+ *   [21], [22]) are copied back.
  */
 #include <dlfcn.h>
 #include <string.h>
@@ -69,9 +70,10 @@ void pardiso(void *pt, const int *maxfct, const int *mnum, const int *mtype, con
     m[5] = iparm[5];           /* the solution overwrites b */
     m[7] = iparm[7];           /* iterative refinement steps */
     m[9] = iparm[9];           /* pivot perturbation 10^-iparm[9] */
-    m[10] = iparm[10] ? 1 : 0; /* scaling */
-    m[12] = iparm[12] ? 1 : 0; /* weighted matching */
-    m[20] = 1;                 /* Bunch-Kaufman 1x1 and 2x2 pivoting */
+    m[10] = iparm[10];         /* scaling */
+    m[12] = iparm[12];         /* weighted matching */
+    m[20] = iparm[20];         /* Bunch-Kaufman pivoting */
+    m[23] = 1;                 /* two-level factorisation, as IPOPT's MKL interface */
     m[34] = 0;                 /* one-based ia, ja (as IPOPT passes them) */
     mkl_pardiso(pt, maxfct, mnum, mtype, phase, n, a, ia, ja, perm, nrhs, m, msglvl, b, x, error);
     iparm[6] = m[6];
