@@ -152,3 +152,25 @@ def test_a_repeated_job_starts_from_its_stored_answer_and_ends_there(tmp_path):
     assert again.result.objective == pytest.approx(first.result.objective, rel=1e-6)
     n_first = sum(m["iterations"] for m in first.convergence["meshes"])
     assert sum(m["iterations"] for m in again.convergence["meshes"]) < n_first / 3
+
+
+def test_the_shipped_library_starts_every_mesh_of_the_default_sprint():
+    """The library (worker/problems/library) holds the default athlete's solved meshes for
+    this code's NLP layout: a change of layout or scaling that orphans it fails here (rebuild:
+    python -m worker.problems.store ergometer-predictive)."""
+    from worker.ocp.transcription import nlp_signature
+    from worker.problems.store import LIBRARY, store_key
+
+    s = ErgometerPredictiveSettings(athlete=AthleteBody(height_m=1.84, mass_kg=95.0))
+    raw = s.to_dict()
+    ocp = ep.build(s).ocp
+    library = SolutionStore([LIBRARY])
+    for k in range(s.solver.max_meshes):
+        key = store_key(
+            ep.PROBLEM.kind,
+            structure(raw),
+            nlp_signature(ocp, s.solver.mesh * 2**k, s.solver.scheme),
+        )
+        hit = library.nearest(key, features(raw))
+        assert hit is not None, f"no library start for mesh {k}"
+        assert hit.distance == pytest.approx(5.0 / 95.0)

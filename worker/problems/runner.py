@@ -22,7 +22,6 @@ mesh per phase and its summary fields.
 
 from __future__ import annotations
 
-import hashlib
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -52,7 +51,7 @@ from .audit import derived_frame, energy_audit, loop_error
 from .contract import LOOP_TOL
 from .phase import PhaseSpec, prescale_guess_torques
 from .points import points_frame
-from .store import SolutionStore, features, structure
+from .store import SolutionStore, features, store_key, structure
 
 ProgressFn = Callable[[dict], None]
 
@@ -189,8 +188,7 @@ class ProblemHooks(RefinementHooks):
         if self.store is None or not self.settings.solver.warm_start_store:
             return start
         signature = nlp_signature(ocp, mesh, self.settings.solver.scheme)
-        key = f"{self.problem.kind}|{self.structure}|{signature}"
-        self.key = hashlib.sha256(key.encode()).hexdigest()[:24]
+        self.key = store_key(self.problem.kind, self.structure, signature)
         hit = self.store.nearest(self.key, self.features)
         if hit is None:
             return start

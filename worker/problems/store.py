@@ -80,6 +80,12 @@ def _leaves(d, prefix: str = "") -> Iterable[tuple[str, object]]:
         yield prefix.rstrip("."), d
 
 
+def store_key(kind: str, settings_structure: str, nlp_signature: str) -> str:
+    """Where a mesh's solutions are filed: the problem, its settings' `structure` and the
+    NLP's layout (worker.ocp.transcription.nlp_signature)."""
+    return hashlib.sha256(f"{kind}|{settings_structure}|{nlp_signature}".encode()).hexdigest()[:24]
+
+
 def distance(a: Mapping[str, float], b: Mapping[str, float]) -> float:
     """Largest relative difference over the union of features (a missing one counts as 1)."""
     worst = 0.0
