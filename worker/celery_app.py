@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import logging
 import os
+import subprocess
+import sys
 import threading
 
 # BLAS threads only add system time on these small factorizations (DESIGN.md conventions).
@@ -66,6 +68,21 @@ def _reaper_loop() -> None:
 @worker_ready.connect
 def _start_reaper(**_: object) -> None:
     threading.Thread(target=_reaper_loop, name="startlab-reaper", daemon=True).start()
+
+
+@worker_ready.connect
+def _warm_up_compiled_code(**_: object) -> None:
+    """Compile the problems' interval functions in the background at the lowest priority
+    (worker/problems/warmup.py); STARTLAB_JIT_WARMUP=0 skips it."""
+    if os.environ.get("STARTLAB_JIT_WARMUP", "1") == "0":
+        return
+    subprocess.Popen(
+        [sys.executable, "-m", "worker.problems.warmup"],
+        preexec_fn=lambda: os.nice(19),  # noqa: PLW1509 - before exec, no threads in between
+        start_new_session=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
 
 
 @worker_shutdown.connect

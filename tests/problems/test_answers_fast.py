@@ -174,3 +174,30 @@ def test_the_shipped_library_starts_every_mesh_of_the_default_sprint():
         hit = library.nearest(key, features(raw))
         assert hit is not None, f"no library start for mesh {k}"
         assert hit.distance == pytest.approx(5.0 / 95.0)
+
+
+def _trial(scale: float) -> dict:
+    t = np.linspace(0.0, 1.0, 101)
+    return {
+        "t": t.tolist(),
+        "crank": (scale * 4.0 * t**2).tolist(),
+        "crank_torque": (scale * (300.0 - 100.0 * t)).tolist(),
+        "hip": (0.8 + 0.3 * scale * np.sin(6 * t)).tolist(),
+        "knee": (1.2 + 0.5 * scale * np.sin(6 * t)).tolist(),
+        "ankle": (0.1 * scale * np.cos(6 * t)).tolist(),
+    }
+
+
+def test_a_new_trial_reuses_the_tracking_problems_compiled_code():
+    """What the worker's warm-up compiles (worker/problems/warmup.py) serves real trials."""
+    from worker.problems import ErgometerTrackingSettings
+    from worker.problems import ergometer_tracking as et
+
+    def source(scale: float) -> str:
+        s = ErgometerTrackingSettings(trial=_trial(scale), duration=1.0)
+        tr = Transcription(et.build(s).ocp, 12)
+        cg = ca.CodeGenerator("interval")
+        cg.add(tr._interval_function(tr.layouts[0]))
+        return cg.dump()
+
+    assert source(1.0) == source(0.7)

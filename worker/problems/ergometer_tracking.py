@@ -87,18 +87,27 @@ def build(s: ErgometerTrackingSettings, model=None, loop_tol: float | None = Non
     w = np.array([s.weights.get(k, 0.0) for k in SIGNALS], float)
     jt = [model.tau_names.index(n) for n in ("hip_r", "knee_r", "ankle_r")]
     ic = model.q_names.index("crank")
-    nq, nt = model.n_q, model.n_tau
+    nq, nt, n_model = model.n_q, model.n_tau, len(model.p_names)
+    # The objective's weights (w_k / (var_k T) per signal, torque_weight / T) are fixed OCP
+    # parameters after the model's: trial and settings values stay out of the compiled code,
+    # so a new trial reuses it (worker/sim/constants.py).
+    weights = {f"weight_{k}": float(w[i] / (var[i] * T)) for i, k in enumerate(SIGNALS)}
+    weights["weight_torque"] = float(s.torque_weight / T)
+
+    def model_p(p):
+        return p[:n_model]
 
     def lagrange(x, u, z, p, d):
         q, qd, tau = x[:nq], x[nq : 2 * nq], x[2 * nq : 2 * nq + nt]
         qdd, lam = z[:nq], z[nq:]
-        t_s = applied_torque(spec, q, qd, tau, p)  # `spec` (below) exists when this is called
-        out = model.derived(q=q, qd=qd, qdd=qdd, tau=t_s, lam=lam, s=ca.SX(0, 1), p=p)
+        pm = model_p(p)
+        t_s = applied_torque(spec, q, qd, tau, pm)  # `spec` (below) exists when this is called
+        out = model.derived(q=q, qd=qd, qdd=qdd, tau=t_s, lam=lam, s=ca.SX(0, 1), p=pm)
         th = out["joint_angle"]
         hip = out["thigh_angle_r"] if from_vertical else th[jt[0]]
         sim = ca.vertcat(q[ic], out["crank_torque"], hip, th[jt[1]], th[jt[2]])
-        err = (sim - d) ** 2 / ca.DM(var)
-        return (ca.dot(ca.DM(w), err) + s.torque_weight * ca.sumsqr(tau)) / T
+        c = p[n_model:]
+        return ca.dot(c[: len(SIGNALS)], (sim - d) ** 2) + c[len(SIGNALS)] * ca.sumsqr(tau)
 
     qb = {"crank": (0.0, s.crank_upper)}
     for k, name in zip(("hip", "knee", "ankle"), ("hip_r", "knee_r", "ankle_r"), strict=True):
@@ -113,7 +122,7 @@ def build(s: ErgometerTrackingSettings, model=None, loop_tol: float | None = Non
         name=PHASE,
         model=model,
         duration=T,
-        p_map=lambda p: p,
+        p_map=model_p,
         q_bounds=qb,
         lagrange=lagrange,
         data_names=[f"{k}_exp" for k in SIGNALS],
@@ -123,10 +132,10 @@ def build(s: ErgometerTrackingSettings, model=None, loop_tol: float | None = Non
         **({} if loop_tol is None else {"loop_tol": loop_tol}),
     )
     p_def = model.p_default
-    p_names = list(model.p_names)
-    p_bounds = {n: (v, v) for n, v in zip(p_names, p_def, strict=True)}
+    p_names = [*model.p_names, *weights]
+    p_guess = {**dict(zip(model.p_names, p_def, strict=True)), **weights}
+    p_bounds = {n: (v, v) for n, v in p_guess.items()}
     p_bounds["crank_inertia"] = tuple(s.inertia_bounds)
-    p_guess = dict(zip(p_names, p_def, strict=True))
     p_guess["crank_inertia"] = s.inertia_guess
     ocp = OCP(
         [build_phase(spec)],
@@ -136,7 +145,7 @@ def build(s: ErgometerTrackingSettings, model=None, loop_tol: float | None = Non
         p_scale={"crank_inertia": 10.0},
         objective_scale=OBJECTIVE_SCALE,
     )
-    p_num = np.array([p_guess[n] for n in p_names])
+    p_num = np.array([p_guess[n] for n in model.p_names])
     guess = tracking_guess(model, p_num, t, vals, T)
     guess.p = p_guess
     return BuiltProblem("ergometer-tracking", ocp, {PHASE: spec}, guess, {PHASE: p_num})
