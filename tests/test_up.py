@@ -77,13 +77,22 @@ class Up:
 
 
 @pytest.mark.timeout(300)
+def _cmdline(p: psutil.Process) -> list[str]:
+    """A process's command line; [] for one that has just ended and is not reaped yet (a
+    solve's second-start child between its exit and its parent's wait)."""
+    try:
+        return p.cmdline()
+    except (psutil.ZombieProcess, psutil.NoSuchProcess):
+        return []
+
+
 def test_up_serves_health_page_and_stops_cleanly_then_restarts(tmp_path):
     data = tmp_path / "data"
     up = Up(data)
     url = up.wait_for(URL_LINE).group(1)
     email, password = up.wait_for(CRED_LINE).groups()
     children = psutil.Process(up.proc.pid).children(recursive=True)
-    names = " ".join(" ".join(c.cmdline()) for c in children)
+    names = " ".join(" ".join(_cmdline(c)) for c in children)
     assert "redis-server" in names and "celery" in names and "uvicorn" in names
 
     health = httpx.get(url + "api/health", timeout=10).json()

@@ -74,15 +74,19 @@ def _start_reaper(**_: object) -> None:
 def _warm_up_compiled_code(**_: object) -> None:
     """Compile the problems' interval functions in the background at the lowest priority
     (worker/problems/warmup.py); STARTLAB_JIT_WARMUP=0 skips it."""
-    if os.environ.get("STARTLAB_JIT_WARMUP", "1") == "0":
+    from worker.ocp.compiled import jit_enabled
+
+    if os.environ.get("STARTLAB_JIT_WARMUP", "1") == "0" or not jit_enabled():
         return
-    subprocess.Popen(
+    proc = subprocess.Popen(
         [sys.executable, "-m", "worker.problems.warmup"],
         preexec_fn=lambda: os.nice(19),  # noqa: PLW1509 - before exec, no threads in between
         start_new_session=True,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
+    # reaped when it ends (no zombie under the worker)
+    threading.Thread(target=proc.wait, name="startlab-warmup", daemon=True).start()
 
 
 @worker_shutdown.connect

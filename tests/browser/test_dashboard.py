@@ -273,9 +273,10 @@ def test_a_multistart_and_a_failed_simulation(server: Server, desktop: Watched):
     assert page.locator("#spread tbody tr").count() >= 2
     desktop.draw_all_plots()
     desktop.shot("multistart")
-    _run_from_form(
-        page, server, "/jobs/new?kind=ergometer-predictive", {**small, "#solver-max_iter": "2"}
-    )
+    # 1.5 s: not within the store's 10 % of the 1 s starts just solved, which would give even
+    # 2 iterations their stored answer (worker/problems/store.py)
+    failing = {**small, "#duration": "1.5", "#solver-max_iter": "2"}
+    _run_from_form(page, server, "/jobs/new?kind=ergometer-predictive", failing)
     page.wait_for_selector("#status:text('failed')", timeout=120_000)
     reason = page.locator("#job .error").inner_text()
     assert reason.startswith("the solver did not converge: Maximum_Iterations_Exceeded"), reason
@@ -320,8 +321,8 @@ def test_the_viewer_plays_the_result_beside_the_plots(server: Server, desktop: W
     page.evaluate("() => window.startlabViewer.seek(document.getElementById('viewer'), 0)")
     frame.locator("button:has(.tabler-icon-player-play-filled)").click()
     first_time = page.evaluate(viewer_time)  # the time first: a screenshot can take a second
-    page.wait_for_timeout(300)
-    assert page.evaluate(viewer_time) > first_time + 0.1, "the time readout does not advance"
+    # advances (how fast depends on the load: 0.04 s in 300 ms in one CI run)
+    wait_until(page, f"() => ({viewer_time})() > {first_time + 0.1}", timeout_s=20)
     first_shot = canvas.screenshot()
     page.wait_for_timeout(300)
     assert canvas.screenshot() != first_shot, "the scene does not move"
