@@ -55,6 +55,11 @@ def _fresh_connections(**_: object) -> None:
 def _reaper_loop() -> None:
     from worker.jobs.runner import reap_orphans
 
+    try:
+        _warm_up_compiled_code()
+    except Exception:
+        log.exception("the compiled-code warm-up did not start")
+
     interval = max(1.0, settings.job_stale_after_s / 2)
     while True:
         try:
@@ -70,10 +75,11 @@ def _start_reaper(**_: object) -> None:
     threading.Thread(target=_reaper_loop, name="startlab-reaper", daemon=True).start()
 
 
-@worker_ready.connect
-def _warm_up_compiled_code(**_: object) -> None:
+def _warm_up_compiled_code() -> None:
     """Compile the problems' interval functions in the background at the lowest priority
-    (worker/problems/warmup.py); STARTLAB_JIT_WARMUP=0 skips it."""
+    (worker/problems/warmup.py); STARTLAB_JIT_WARMUP=0 skips it. Called from the reaper's
+    thread before its loop: importing the solver package from two threads at once raced
+    (KeyError 'worker.ocp' killed the reaper)."""
     from worker.ocp.compiled import jit_enabled
 
     if os.environ.get("STARTLAB_JIT_WARMUP", "1") == "0" or not jit_enabled():
