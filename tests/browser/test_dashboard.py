@@ -324,8 +324,12 @@ def test_the_viewer_plays_the_result_beside_the_plots(server: Server, desktop: W
     # advances (how fast depends on the load: 0.04 s in 300 ms in one CI run)
     wait_until(page, f"() => ({viewer_time})() > {first_time + 0.1}", timeout_s=20)
     first_shot = canvas.screenshot()
-    page.wait_for_timeout(300)
-    assert canvas.screenshot() != first_shot, "the scene does not move"
+    for _ in range(40):  # how soon the next frame is drawn depends on the load
+        page.wait_for_timeout(250)
+        if canvas.screenshot() != first_shot:
+            break
+    else:
+        raise AssertionError("the scene does not move")
     readout = frame.locator("input[inputmode=decimal]")  # the player's time field
     blue, red = figure_pixels(canvas.screenshot())
     # hundreds of the simulation's pixels; the ghost's red is drawn too (how much of it shows
