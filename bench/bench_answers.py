@@ -111,6 +111,18 @@ def show(label: str, r: dict, ref: dict | None = None) -> None:
     )
 
 
+def old_pair(args, kind: str, first: dict, then: dict, tmp: Path, label1: str, label2: str):  # noqa: ANN001
+    """With --old: `first` on the old checkout's empty cache (shown), then `then` on the
+    same cache, returned as the reference of the ratios; None without --old."""
+    if not args.old:
+        return None
+    old = Path(args.old).resolve()
+    show(f"old: {label1}, empty cache", job(old, kind, first, tmp / "jit-old", None))
+    ref = job(old, kind, then, tmp / "jit-old", None)
+    show(f"old: {label2}", ref)
+    return ref
+
+
 def predictive(args) -> None:
     kind, base = "ergometer-predictive", {}
     new = {"athlete": NEW_ATHLETE}
@@ -121,12 +133,7 @@ def predictive(args) -> None:
         show("new: default athlete, empty cache and store", r0)
         r1 = job(ROOT, kind, new, tmp / "jit", team)
         r2 = job(ROOT, kind, new, tmp / "jit", other)
-        ref = None
-        if args.old:
-            old = Path(args.old).resolve()
-            show("old: default athlete, empty cache", job(old, kind, base, tmp / "jit-old", None))
-            ref = job(old, kind, new, tmp / "jit-old", None)
-            show("old: new athlete (+2 cm, +2 kg)", ref)
+        ref = old_pair(args, kind, base, new, tmp, "default athlete", "new athlete (+2 cm, +2 kg)")
         show("new: new athlete, stored neighbour (default)", r1, ref)
         show("new: new athlete, empty store", r2, ref)
         if find_mkl() is not None:
@@ -155,12 +162,7 @@ def tracking(args) -> None:
         r0 = job(ROOT, kind, settings, tmp / "jit", tmp / "store")
         show("new: tracking, empty cache and store", r0)
         r1 = job(ROOT, kind, settings, tmp / "jit", tmp / "store2")
-        ref = None
-        if args.old:
-            old = Path(args.old).resolve()
-            show("old: tracking, empty cache", job(old, kind, settings, tmp / "jit-old", None))
-            ref = job(old, kind, settings, tmp / "jit-old", None)
-            show("old: tracking, cached objects", ref)
+        ref = old_pair(args, kind, settings, settings, tmp, "tracking", "tracking, cached objects")
         show("new: tracking, cached objects, empty store", r1, ref)
 
 
