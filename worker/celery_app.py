@@ -26,12 +26,15 @@ settings = get_settings()
 settings.check()
 celery_app = make_celery(settings)
 _reaper_stop = threading.Event()
+DB_RETRY_S = 2.0
 
 
 @celery_app.task(
     name=RUN_JOB_TASK, bind=True, acks_late=True, reject_on_worker_lost=True, max_retries=None
 )
 def run_job_task(self, job_id: int) -> None:  # noqa: ANN001 - celery Task
+    from sqlalchemy.exc import OperationalError
+
     from worker.jobs.runner import Busy, run_job
 
     try:
@@ -40,6 +43,10 @@ def run_job_task(self, job_id: int) -> None:  # noqa: ANN001 - celery Task
         # A duplicate delivery while a live worker runs the job: look again once its lease
         # could have expired (the first run finishing makes the retry a no-op).
         raise self.retry(exc=exc, countdown=settings.job_stale_after_s) from exc
+    except OperationalError as exc:
+        # The database is unreachable (restarting): the message must outlive the outage,
+        # or a queued job would never run.
+        raise self.retry(exc=exc, countdown=DB_RETRY_S) from exc
 
 
 @worker_process_init.connect
@@ -53,7 +60,10 @@ def _fresh_connections(**_: object) -> None:
 
 
 def _reaper_loop() -> None:
-    from worker.jobs.runner import reap_orphans
+    from redis.exceptions import ConnectionError as RedisConnectionError
+    from sqlalchemy.exc import OperationalError
+
+    from worker.jobs.runner import reap_orphans, resend_if_queue_lost
 
     try:
         _warm_up_compiled_code()
@@ -61,9 +71,17 @@ def _reaper_loop() -> None:
         log.exception("the compiled-code warm-up did not start")
 
     interval = max(1.0, settings.job_stale_after_s / 2)
+
+    def send(job_id: int) -> None:
+        send_job(celery_app, job_id, settings.queue)
+
     while True:
         try:
-            reap_orphans(settings, lambda job_id: send_job(celery_app, job_id, settings.queue))
+            with celery_app.connection_for_write() as conn:
+                resend_if_queue_lost(settings, conn.default_channel.client, send)
+            reap_orphans(settings, send)
+        except (OperationalError, RedisConnectionError) as exc:  # restarting: try next pass
+            log.warning("orphan reaper pass skipped: %s", exc)
         except Exception:
             log.exception("orphan reaper pass failed")
         if _reaper_stop.wait(interval):

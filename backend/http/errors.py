@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable
 from typing import Any
 
@@ -9,9 +10,12 @@ from fastapi import FastAPI, HTTPException, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, Response
 from pydantic import BaseModel, ConfigDict, ValidationError
+from sqlalchemy.exc import OperationalError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 PROBLEM_JSON = "application/problem+json"
+DB_RETRY_AFTER_S = 2
+log = logging.getLogger(__name__)
 
 
 class Problem(BaseModel):
@@ -37,6 +41,7 @@ ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
         413: "upload over the size limit",
         422: "invalid request: the problem names each field",
         429: "too many requests (failed logins, the team's job quota)",
+        503: "the database or the job queue is not answering: try again (Retry-After)",
     }.items()
 }
 
@@ -122,6 +127,15 @@ def install(app: FastAPI, html: HtmlError | None = None) -> None:
         return answer(
             request, exc.status_code, title, str(exc.detail), getattr(exc, "headers", None)
         )
+
+    @app.exception_handler(OperationalError)
+    async def _database_down(request: Request, exc: OperationalError) -> Response:
+        # a database restarting or failing over is the service's, not the client's: 503 and
+        # when to try again, so a client's retry finds it back (bench/bench_faults.py)
+        log.warning("database unavailable for %s %s: %s", request.method, request.url.path, exc)
+        headers = {"Retry-After": str(DB_RETRY_AFTER_S)}
+        detail = "The database is not answering; try again in a few seconds."
+        return answer(request, 503, "Database unavailable", detail, headers)
 
     @app.exception_handler(RequestValidationError)
     async def _validation(request: Request, exc: RequestValidationError) -> Response:

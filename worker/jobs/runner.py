@@ -14,9 +14,10 @@ import threading
 import time
 from collections.abc import Callable
 from functools import partial
-from typing import Any
+from typing import Any, TypeVar
 
 from sqlalchemy import select
+from sqlalchemy.exc import OperationalError
 
 from backend.db.engine import session_scope
 from backend.db.models import Job, JobStatus, Result
@@ -26,12 +27,16 @@ from backend.settings import Settings
 from backend.storage import result_dir, solution_store_dir
 from worker.jobs.handlers import HANDLERS, Cancelled
 from worker.jobs.isolate import SolveFailed, WorkerStopping, run_isolated
-from worker.jobs.lease import Claim, claim, heartbeat, holds, identity
-from worker.problems.contract import SIMULATIONS
+from worker.jobs.lease import Claim, ClaimResult, claim, heartbeat, holds, identity
+from worker.problems.contract import SIMULATIONS, SWEEP
 
 log = logging.getLogger(__name__)
+T = TypeVar("T")
 PROGRESS_MIN_INTERVAL_S = 0.5  # IPOPT reports every iteration; the database needs far fewer
 KEPT_STAGES = ("building", "preliminary", "done")  # progress events never thinned out
+# How long a finished solve waits for an unreachable database (a PostgreSQL restart or
+# failover) before giving its outcome up; its message is then retried (worker/celery_app.py).
+DB_OUTAGE_S = 120.0
 # Set when this process is told to stop (SIGTERM/SIGINT). `startlab up` stops the worker's
 # whole process group, so a solve's gcc dies with it and the solve fails: that failure is
 # the shutdown's, not the job's. The job is left running; its lease goes stale and the next
@@ -103,8 +108,34 @@ class _Lease:
             raise Cancelled("cancelled by request")
 
 
+def until_written(write: Callable[[], T], what: str, patience_s: float = DB_OUTAGE_S) -> T:
+    """`write()` again while the database is unreachable (OperationalError), at most
+    `patience_s`: a database restart must not turn a finished solve into a lost one."""
+    deadline, pause = time.monotonic() + patience_s, 0.2
+    while True:
+        try:
+            return write()
+        except OperationalError as exc:
+            if time.monotonic() > deadline:
+                raise
+            log.warning("%s: database unreachable (%s); trying again", what, exc.orig or exc)
+            time.sleep(pause)
+            pause = min(2.0, pause * 2)
+
+
 def _progress_writer(url: str, job_id: int, lease: _Lease) -> Callable[[dict[str, Any]], None]:
     last = [0.0]
+    pending: list[dict[str, Any]] = []  # kept-stage events the database did not take yet
+
+    def write(events: list[dict[str, Any]]) -> None:
+        with session_scope(url) as db:
+            row = holds(db, job_id, lease.me)
+            if row is None:
+                lease.lost.set()
+                return
+            row.progress = events[-1]
+            for data in events:
+                add_event(db, row, "progress", data)
 
     def progress(data: dict[str, Any]) -> None:
         lease.check()
@@ -114,14 +145,17 @@ def _progress_writer(url: str, job_id: int, lease: _Lease) -> Callable[[dict[str
         if now - last[0] < PROGRESS_MIN_INTERVAL_S and not keep and last[0] > 0:
             return
         last[0] = now
-        with session_scope(url) as db:
-            row = holds(db, job_id, lease.me)
-            if row is None:
-                lease.lost.set()
-            else:
-                row.progress = data
-                add_event(db, row, "progress", data)
-        lease.beat()
+        try:
+            write([*pending, data])
+            lease.beat()
+        except OperationalError:
+            # progress is news, not state: the solve goes on while the database restarts;
+            # a kept stage's event is written with the next report that gets through
+            log.warning("job %s: progress not recorded, the database is unreachable", job_id)
+            if keep:
+                pending.append(data)
+            return
+        pending.clear()
         lease.check()
 
     return progress
@@ -190,7 +224,13 @@ def run_job(job_id: int, settings: Settings) -> None:
             _finish(url, job_id, me, JobStatus.failed, error)
             _complete_parent(url, job_id)
             return
-    with session_scope(url) as db:
+    until_written(lambda: _store_result(settings, c, job_id, me, summary), f"job {job_id}")
+    _complete_parent(url, job_id)
+
+
+def _store_result(settings: Settings, c: ClaimResult, job_id: int, me: str, summary: dict) -> None:
+    out_dir = result_dir(settings.files_dir, c.team_id, job_id)
+    with session_scope(settings.effective_database_url) as db:
         row = holds(db, job_id, me)
         if row is None:
             log.warning("job %s finished but its lease was lost; result discarded", job_id)
@@ -207,24 +247,29 @@ def run_job(job_id: int, settings: Settings) -> None:
                 )
             )
         lifecycle.transition(db, row, JobStatus.succeeded, where=(Job.worker == me,))
-    _complete_parent(url, job_id)
 
 
 def _complete_parent(url: str, job_id: int) -> None:
     """The last grid point of a sweep to finish writes the sweep's table."""
     from backend.jobs.sweep import complete_sweep_if_done
 
-    with session_scope(url) as db:
-        parent_id = db.scalar(select(Job.parent_id).where(Job.id == job_id))
-        if parent_id is not None:
-            complete_sweep_if_done(db, parent_id)
+    def complete() -> None:
+        with session_scope(url) as db:
+            parent_id = db.scalar(select(Job.parent_id).where(Job.id == job_id))
+            if parent_id is not None:
+                complete_sweep_if_done(db, parent_id)
+
+    until_written(complete, f"sweep of job {job_id}")
 
 
 def _finish(url: str, job_id: int, me: str, status: JobStatus, error: str) -> None:
-    with session_scope(url) as db:
-        row = holds(db, job_id, me)
-        if row is not None:
-            lifecycle.transition(db, row, status, error=error, where=(Job.worker == me,))
+    def finish() -> None:
+        with session_scope(url) as db:
+            row = holds(db, job_id, me)
+            if row is not None:
+                lifecycle.transition(db, row, status, error=error, where=(Job.worker == me,))
+
+    until_written(finish, f"job {job_id}")
 
 
 def reap_orphans(settings: Settings, send: Callable[[int], object]) -> list[int]:
@@ -240,6 +285,30 @@ def reap_orphans(settings: Settings, send: Callable[[int], object]) -> list[int]
         log.warning("job %s was orphaned by a dead worker; re-sending it", job_id)
         send(job_id)
     return requeued
+
+
+# Present in the broker while it holds the queue it had: a Redis that restarted without its
+# data (no persistence, or a new instance) has lost every queued job's message.
+QUEUE_MARKER = "startlab:{queue}:queue-intact"
+
+
+def resend_if_queue_lost(settings: Settings, broker, send: Callable[[int], object]) -> list[int]:  # noqa: ANN001
+    """Re-send every queued job once when the broker has lost its queue; returns their ids.
+
+    `broker` is the Redis client of the queue. Only the reaper that sets the marker re-sends;
+    a message that did survive becomes a duplicate delivery, which a claim turns into a no-op.
+    """
+    if not broker.set(QUEUE_MARKER.format(queue=settings.queue), "1", nx=True):
+        return []
+    with session_scope(settings.effective_database_url) as db:
+        queued = db.scalars(
+            select(Job.id).where(Job.status == JobStatus.queued, Job.kind != SWEEP)
+        ).all()
+    for job_id in queued:
+        send(job_id)
+    if queued:
+        log.warning("the broker lost its queue; re-sent %d queued jobs", len(queued))
+    return list(queued)
 
 
 __all__ = ["Busy", "Cancelled", "Job", "LeaseLost", "reap_orphans", "run_job"]
