@@ -10,9 +10,15 @@ from pydantic import ValidationError
 from sqlalchemy import func
 
 from backend.athletes import service
-from backend.athletes.schemas import AthleteIn, AthleteOut, AthletePatch
+from backend.athletes.schemas import (
+    AthleteIn,
+    AthleteOut,
+    AthletePatch,
+    SegmentsFromMarkersIn,
+    SegmentsFromMarkersOut,
+)
 from backend.db.models import Athlete
-from backend.http.deps import DB, CurrentUser, get_owned, scoped
+from backend.http.deps import DB, AppSettings, CurrentUser, get_owned, scoped
 from backend.http.errors import invalid_request
 from backend.http.pagination import Page, PageParams, paginate
 
@@ -58,3 +64,24 @@ def update_athlete(athlete_id: int, body: AthletePatch, user: CurrentUser, db: D
 @router.delete("/{athlete_id}", status_code=status.HTTP_204_NO_CONTENT)
 def delete_athlete(athlete_id: int, user: CurrentUser, db: DB) -> None:
     db.delete(get_owned(db, Athlete, athlete_id, user))
+
+
+@router.post(
+    "/{athlete_id}/segments/from-markers",
+    response_model=SegmentsFromMarkersOut,
+    responses={
+        422: {
+            "description": "the recording has no markers, is not this athlete's, or no known "
+            "marker set gives the thigh and shank: `missing` names the absent markers"
+        }
+    },
+)
+def segments_from_markers(
+    athlete_id: int, body: SegmentsFromMarkersIn, user: CurrentUser, db: DB, settings: AppSettings
+) -> SegmentsFromMarkersOut:
+    """Segment lengths (thigh, shank, foot, trunk, upper arm, forearm, hand) from the marker
+    positions of a static or dynamic trial: per segment the median over the frames of the
+    distance between its two ends, with the interquartile range and the frames used; stored
+    as the athlete's measured length overrides (README: "Segment lengths from markers")."""
+    athlete = get_owned(db, Athlete, athlete_id, user)
+    return service.segments_from_markers(db, user, athlete, body, settings.files_dir)

@@ -155,8 +155,12 @@ class Athlete(TeamOwned, Base):
     sex: Mapped[Sex] = mapped_column(_enum(Sex, "sex"))
     height_m: Mapped[float] = mapped_column(Float)
     mass_kg: Mapped[float] = mapped_column(Float)
-    # Measured overrides of de Leva segment values, e.g. {"thigh": {"length_m": 0.45}} (DXA).
+    # Measured overrides of de Leva segment values, e.g. {"thigh": {"length": 0.45}} (DXA).
     segments: Mapped[dict[str, Any]] = mapped_column(default=dict)
+    # Where measured segment values came from, per segment (POST /api/athletes/{id}/segments/
+    # from-markers: method, recording, markers, length, spread); a source is dropped when its
+    # segment's length is changed otherwise (athletes.service.update).
+    segment_sources: Mapped[dict[str, Any]] = mapped_column(default=dict)
     # Joint-strength overrides and per-side scale factors, e.g. {"scale": {"left": 0.93}}.
     strength: Mapped[dict[str, Any]] = mapped_column(default=dict)
     notes: Mapped[str] = mapped_column(Text, default="")
