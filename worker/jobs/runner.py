@@ -293,12 +293,15 @@ QUEUE_MARKER = "startlab:{queue}:queue-intact"
 
 
 def resend_if_queue_lost(settings: Settings, broker, send: Callable[[int], object]) -> list[int]:  # noqa: ANN001
-    """Re-send every queued job once when the broker has lost its queue; returns their ids.
+    """Re-send every queued job when the broker has lost its queue; returns their ids.
 
-    `broker` is the Redis client of the queue. Only the reaper that sets the marker re-sends;
-    a message that did survive becomes a duplicate delivery, which a claim turns into a no-op.
+    `broker` is the Redis client of the queue. The marker is set only once every queued job is
+    sent again (a database outage in between leaves it unset, so the next pass does it); a
+    message that did survive, or a second reaper's send, is a duplicate delivery, which a
+    claim turns into a no-op.
     """
-    if not broker.set(QUEUE_MARKER.format(queue=settings.queue), "1", nx=True):
+    marker = QUEUE_MARKER.format(queue=settings.queue)
+    if broker.exists(marker):
         return []
     with session_scope(settings.effective_database_url) as db:
         queued = db.scalars(
@@ -306,6 +309,7 @@ def resend_if_queue_lost(settings: Settings, broker, send: Callable[[int], objec
         ).all()
     for job_id in queued:
         send(job_id)
+    broker.set(marker, "1")
     if queued:
         log.warning("the broker lost its queue; re-sent %d queued jobs", len(queued))
     return list(queued)
