@@ -180,6 +180,71 @@ def token_create(
     typer.echo(token)
 
 
+def _print_report(header: str, report) -> None:  # noqa: ANN001 - backend.transfer.Report
+    typer.echo(header)
+    for table, n in report.rows.items():
+        typer.echo(f"  {table:<18} {n:>8} rows")
+    typer.echo(f"  {'files':<18} {report.files:>8} ({report.bytes:,} bytes)")
+
+
+@app.command("export")
+def export_cmd(
+    file: Annotated[Path, typer.Argument(help="the archive to write (a .zip file)")],
+    team: Annotated[str, typer.Option(help="team name, or its numeric id")],
+) -> None:
+    """Write one team (users, athletes, trials, raw uploads, streams, jobs, results) to an
+    archive that `startlab import` reads into any deployment. API tokens are not included."""
+    from backend.db.migrate import SchemaOutdated, ensure_schema
+    from backend.transfer import TransferError, export_team
+
+    settings = _settings()
+    settings.data_dir.mkdir(parents=True, exist_ok=True)  # the embedded SQLite file's folder
+    try:
+        ensure_schema(settings.effective_database_url, auto_upgrade=settings.mode == "embedded")
+        report = export_team(settings, team, file)
+    except (SchemaOutdated, TransferError) as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from exc
+    _print_report(
+        f"exported team {report.team!r} (id {report.team_id}) to {file} "
+        f"(database revision {report.revision})",
+        report,
+    )
+
+
+@app.command("import")
+def import_cmd(
+    file: Annotated[Path, typer.Argument(help="an archive written by `startlab export`")],
+    team_name: Annotated[
+        str | None, typer.Option(help="import the team under this name (its own is taken)")
+    ] = None,
+) -> None:
+    """Read a team archive into this deployment as a new team (new ids), all or nothing.
+    Jobs that were queued or running at export are imported as failed."""
+    from backend.db.migrate import SchemaOutdated, ensure_schema
+    from backend.transfer import RUNNING_ERROR, TransferError, import_team
+
+    settings = _settings()
+    if not file.is_file():
+        typer.echo(f"error: {file} not found", err=True)
+        raise typer.Exit(2)
+    settings.data_dir.mkdir(parents=True, exist_ok=True)  # a fresh deployment's first data
+    try:
+        ensure_schema(settings.effective_database_url, auto_upgrade=settings.mode == "embedded")
+        report = import_team(settings, file, team_name)
+    except (SchemaOutdated, TransferError) as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from exc
+    _print_report(
+        f"imported team {report.team!r} as id {report.team_id} from {file} "
+        f"(written at database revision {report.revision})",
+        report,
+    )
+    if report.failed_jobs:
+        ids = ", ".join(map(str, report.failed_jobs))
+        typer.echo(f"  jobs {ids} were queued or running at export: now failed ({RUNNING_ERROR!r})")
+
+
 @model_app.command("show")
 def model_show(
     name: Annotated[str, typer.Argument(help="ergometer | ergometer-free | track | track-gate")],
