@@ -34,6 +34,8 @@ def _settings():
     except SettingsError as exc:
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(2) from exc
+    # the embedded SQLite file, uploads and results live here: a first command creates it
+    settings.data_dir.mkdir(parents=True, exist_ok=True)
     return settings
 
 
@@ -198,7 +200,6 @@ def export_cmd(
     from backend.transfer import TransferError, export_team
 
     settings = _settings()
-    settings.data_dir.mkdir(parents=True, exist_ok=True)  # the embedded SQLite file's folder
     try:
         ensure_schema(settings.effective_database_url, auto_upgrade=settings.mode == "embedded")
         report = export_team(settings, team, file)
@@ -228,7 +229,6 @@ def import_cmd(
     if not file.is_file():
         typer.echo(f"error: {file} not found", err=True)
         raise typer.Exit(2)
-    settings.data_dir.mkdir(parents=True, exist_ok=True)  # a fresh deployment's first data
     try:
         ensure_schema(settings.effective_database_url, auto_upgrade=settings.mode == "embedded")
         report = import_team(settings, file, team_name)

@@ -85,6 +85,22 @@ def test_user_create_rejects_short_password_and_bad_role(deployment):
     assert r.returncode == 2 and "role" in r.stderr
 
 
+def test_user_create_on_a_fresh_data_dir_creates_it(tmp_path):
+    data_dir = tmp_path / "not-yet"
+    env = {"PATH": "/usr/bin:/bin", "DATA_DIR": str(data_dir), "STARTLAB_PASSWORD": "fresh-data-dir-password"}
+    r = subprocess.run(
+        [sys.executable, "-m", "backend.cli", "user", "create", "--email", "coach@fresh.example"]
+        + ["--team", "New"],
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert r.returncode == 0, r.stderr
+    assert (data_dir / "startlab.sqlite3").is_file()
+
+
 def test_db_current_reports_head(deployment):
     from backend.db.migrate import head_revision
 
