@@ -26,7 +26,9 @@ def trial_signals(
     format: Annotated[Literal["csv", "parquet"], Query()] = "csv",
 ) -> Response:
     """Measured signals on the trial clock after sync (SI): crank angle and cadence
-    (reed-corrected IMU), crank torque and power, calibrated joint angles, frame velocity."""
+    (reed-corrected IMU, or an ergometer's angle channel), crank torque and power (or per
+    side, from pedal forces), the ergometer's own power, calibrated joint angles (or both
+    legs' from markers), frame velocity. A signal that is not measured is left out."""
     trial = get_owned(db, Trial, trial_id, user)
     try:
         frame = measured_signals(db, trial, settings.files_dir)

@@ -3,11 +3,20 @@ simulation on total crank angle (thesis Sec. 4.1: R of eq. 4.1 versus total cran
 
 Measured (all from stored streams + their clock maps, raw data untouched):
 * crank angle and cadence: crank-IMU gyro integrated, drift-corrected at the reed events
-  (Sec. 5.1.1); the reed angle comes from the reed file's header;
-* crank torque (left + right) and power = torque x cadence (Sec. 5.1.1);
-* joint angles: goniometer volts through the jig calibration and neutral-pose offsets;
+  (Sec. 5.1.1); the reed angle comes from the reed file's header. In a lab trial without a
+  crank IMU: the ergometer's crank angle channel (Spike2; `ergometer.crank_from_angle_channel`)
+  on a uniform grid at the ergometer's update interval;
+* crank torque (left + right) and power = torque x cadence (Sec. 5.1.1), from a crank power
+  meter, or per side from an ergometer's tangential pedal forces x crank length
+  (`ergometer.pedal_torques`); the total only where both sides are measured;
+* ergometer_power: the ergometer's own power channel (Spike2 PWR), as recorded;
+* joint angles: goniometer volts through the jig calibration and neutral-pose offsets, or
+  (joints no goniometer gives) the sagittal angles of Sec. 4.1 from a synchronised marker
+  recording of a known marker set, both legs, lab axes from the markers (`joint_angles`);
 * frame velocity: frame-IMU forward acceleration integrated from the gate release and
   corrected at the timing gates.
+A signal that cannot be measured is left out, and the frame's ``attrs["not_measured"]`` says
+why (signal -> reason), e.g. a dead pedal-force channel.
 """
 
 from __future__ import annotations
@@ -32,8 +41,14 @@ from backend.ingest.correlation import (
     resample_on_crank_angle,
 )
 from backend.ingest.crank_angle import crank_angle_from_gyro
+from backend.ingest.ergometer import (
+    DEFAULT_CRANK_LENGTH_M,
+    crank_from_angle_channel,
+    pedal_torques,
+)
 from backend.ingest.frame_motion import frame_motion
 from backend.ingest.goniometer import calibrate_session
+from backend.ingest.joint_angles import lab_axes, leg_angles, leg_points
 from backend.ingest.parsed import TIME, ParsedRecording
 from backend.ingest.parsed import ParsedStream as DataStream
 from backend.storage import derived_frame
@@ -94,7 +109,7 @@ class _Trial:
         )
 
 
-MEASURE_VERSION = 1  # bump when _measure changes: cached signals are made again
+MEASURE_VERSION = 2  # bump when _measure changes: cached signals are made again
 
 
 def measured_signals(
@@ -122,20 +137,15 @@ def trial_key(db: Session, trial: Trial) -> str:
 
 
 def _measure(tr: _Trial, gyro_axis: str) -> pd.DataFrame:
-    gyro = tr.find("gyroscope", f"gyro_{gyro_axis}_rad_s")
-    reed = tr.find("reed")
-    if gyro is None or reed is None:
+    not_measured: dict[str, str] = {}
+    out = _imu_crank(tr, gyro_axis)
+    if out is None:
+        out = _ergometer_crank(tr)
+    if out is None:
         raise SyncError(
-            "the trial needs a crank IMU gyroscope and reed-switch events to "
-            "measure the crank angle (Sec. 5.1.1)"
+            "the trial needs a crank IMU gyroscope and reed-switch events (Sec. 5.1.1), or an "
+            "ergometer crank angle, to measure the crank angle"
         )
-    g = tr.frame(gyro[0])
-    t = tr.trial_time(gyro[0], g[TIME].to_numpy())
-    reed_t = tr.trial_time(reed[0], tr.frame(reed[0])[TIME].to_numpy())
-    reed_angle = float(reed[1].validation.get("metadata", {}).get("reed_angle_rad", 0.0))
-    ca = crank_angle_from_gyro(t, g[f"gyro_{gyro_axis}_rad_s"].to_numpy(), reed_t, reed_angle)
-    out = pd.DataFrame({"t": ca.t, "crank_angle": ca.angle_rad, "cadence": ca.cadence_rad_s})
-
     if (torque := tr.find("torque", "right_torque_Nm")) is not None:
         f = tr.frame(torque[0])
         tt = tr.trial_time(torque[0], f[TIME].to_numpy())
@@ -145,6 +155,12 @@ def _measure(tr: _Trial, gyro_axis: str) -> pd.DataFrame:
                 out[f"{side}_torque"] = np.interp(out["t"], tt, f[col], left=np.nan, right=np.nan)
         out["crank_torque"] = out.get("left_torque", 0.0) + out["right_torque"]
         out["power"] = out["crank_torque"] * out["cadence"]
+    elif (forces := tr.find("tangential_force")) is not None:
+        not_measured.update(_pedal_torques(tr, forces, out))
+    if (pwr := tr.find("power", "power_W")) is not None and pwr[1].device_kind == "ergometer":
+        f = tr.frame(pwr[0])
+        tp = tr.trial_time(pwr[0], f[TIME].to_numpy())
+        out["ergometer_power"] = np.interp(out["t"], tp, f["power_W"], left=np.nan, right=np.nan)
 
     gonio = tr.find("goniometer")
     cal = tr.find("calibration")
@@ -193,7 +209,94 @@ def _measure(tr: _Trial, gyro_axis: str) -> pd.DataFrame:
         )
         v = np.interp(out["t"], fm.t, fm.velocity_m_s, left=0.0, right=np.nan)
         out["frame_velocity"] = v
+    not_measured.update(_marker_angles(tr, out))
+    out.attrs["not_measured"] = not_measured
     return out
+
+
+def _imu_crank(tr: _Trial, gyro_axis: str) -> pd.DataFrame | None:
+    """Crank angle and cadence from the crank IMU gyro and reed switch (Sec. 5.1.1), at the
+    gyro's samples; None without them."""
+    gyro = tr.find("gyroscope", f"gyro_{gyro_axis}_rad_s")
+    reed = tr.find("reed")
+    if gyro is None or reed is None:
+        return None
+    g = tr.frame(gyro[0])
+    t = tr.trial_time(gyro[0], g[TIME].to_numpy())
+    reed_t = tr.trial_time(reed[0], tr.frame(reed[0])[TIME].to_numpy())
+    reed_angle = float(reed[1].validation.get("metadata", {}).get("reed_angle_rad", 0.0))
+    ca = crank_angle_from_gyro(t, g[f"gyro_{gyro_axis}_rad_s"].to_numpy(), reed_t, reed_angle)
+    return pd.DataFrame({"t": ca.t, "crank_angle": ca.angle_rad, "cadence": ca.cadence_rad_s})
+
+
+def _ergometer_crank(tr: _Trial) -> pd.DataFrame | None:
+    """Crank angle and cadence from an ergometer's crank angle channel (a Spike2 "Angle"),
+    on a uniform grid at the ergometer's own update interval (the sit-stand ergometer: 10 ms) over
+    its record; None without one."""
+    found = tr.find("crank_angle", "crank_angle_rad")
+    if found is None:
+        return None
+    f = tr.frame(found[0])
+    crank = crank_from_angle_channel(f[TIME].to_numpy(), f["crank_angle_rad"].to_numpy())
+    t = tr.trial_time(found[0], crank.t)
+    step = crank.period_s or float(np.median(np.diff(t)))
+    grid = t[0] + step * np.arange(int((t[-1] - t[0]) / step + 1e-9) + 1)
+    return pd.DataFrame(
+        {
+            "t": grid,
+            "crank_angle": np.interp(grid, t, crank.angle_rad),
+            "cadence": np.interp(grid, t, crank.cadence_rad_s),
+        }
+    )
+
+
+def _pedal_torques(tr: _Trial, forces: tuple[Stream, Recording], out: pd.DataFrame) -> dict:
+    """left/right_torque (and crank_torque, power where both sides are measured) from an
+    ergometer's tangential pedal forces; the crank length is the recording's
+    `crank_length_m` if its file says, else DEFAULT_CRANK_LENGTH_M. Returns why a signal is
+    not measured."""
+    meta = forces[1].validation.get("metadata", {})
+    length = float(meta.get("crank_length_m") or DEFAULT_CRANK_LENGTH_M)
+    pt = pedal_torques(tr.frame(forces[0]), length)
+    why = {f"{side}_torque": reason for side, reason in pt.not_measured.items()}
+    if pt.torque_nm:
+        tt = tr.trial_time(forces[0], pt.t)
+        for side, torque in pt.torque_nm.items():
+            out[f"{side}_torque"] = np.interp(out["t"], tt, torque, left=np.nan, right=np.nan)
+    if {"left", "right"} <= set(pt.torque_nm):
+        out["crank_torque"] = out["left_torque"] + out["right_torque"]
+        out["power"] = out["crank_torque"] * out["cadence"]
+    else:
+        total = "; ".join(why.values())
+        why.update(crank_torque=total, power=total)
+    return why
+
+
+def _marker_angles(tr: _Trial, out: pd.DataFrame) -> dict:
+    """<side>_hip/knee/ankle (Sec. 4.1 sagittal angles, Table 3.2) from a synchronised marker
+    recording for the joints no goniometer gave; NaN outside the marker record. Lab axes from
+    the markers of the first leg found (`joint_angles.lab_axes`). Returns why not measured."""
+    found = tr.find("markers")
+    if found is None:
+        return {}
+    stream, rec = found
+    if stream.clock_offset_s is None:
+        reason = (stream.columns.get("sync") or {}).get("unsynchronised", "not synchronised")
+        return {"marker joint angles": f"{rec.original_filename}: {reason}"}
+    frame = tr.frame(stream)
+    legs = {side: leg_points(frame, side) for side in ("right", "left")}
+    first = next((v for v in legs.values() if v is not None), None)
+    if first is None:
+        return {"marker joint angles": f"{rec.original_filename}: no known marker set gives a leg"}
+    forward, up = lab_axes(first[0]["hip"], first[0]["toe"])
+    t = tr.trial_time(stream, frame[TIME].to_numpy())
+    for side, points in legs.items():
+        angles = leg_angles(frame, side, forward, up) if points is not None else None
+        for joint in ("hip", "knee", "ankle"):
+            col = f"{side}_{joint}"
+            if angles is not None and col not in out:
+                out[col] = np.interp(out["t"], t, angles[f"{joint}_rad"], left=np.nan, right=np.nan)
+    return {}
 
 
 # Simulation output column for each compared signal (trajectory + derived outputs), first
@@ -337,7 +440,11 @@ def tracking_data(
     need = ["crank_torque", "right_hip", "right_knee", "right_ankle"]
     missing = [c for c in need if c not in measured]
     if missing:
-        raise SyncError(f"tracking needs measured {', '.join(missing)}; this trial has none")
+        why = measured.attrs.get("not_measured", {})
+        reasons = "".join(f" ({c}: {why[c]})" for c in missing if c in why)
+        raise SyncError(
+            f"tracking needs measured {', '.join(missing)}; this trial has none{reasons}"
+        )
     t = measured["t"].to_numpy()
     moving = np.flatnonzero(measured["cadence"].to_numpy() > onset_rad_s)
     if len(moving) == 0:

@@ -132,6 +132,11 @@ def accel_magnitude(
 MIN_QUALITY = 0.3
 MIN_SIGNIFICANCE = 3.0
 MIN_MOCAP_QUALITY = 0.9  # mean resultant length of marker angle - crank angle
+# With the marker-crank angle known (a pedal spindle), the offset is pinned within a
+# revolution, but which revolution only by the slow changes of cadence: the best whole-
+# revolution shift must fit at least this much worse (mean squared angle residual, 1 - q).
+# On the sit-stand trial (70 rpm held within ~2 rpm over 10 s of mocap) it fits 2.1x worse.
+MIN_REVOLUTION_CONTRAST = 1.5
 CRANK_RADIUS_RANGE_M = (0.12, 0.22)  # pedal marker path radius accepted by pedal_marker
 STATIONARY_RMS_M_S2 = 0.1  # |a| varying less than this (above the high-pass): no motion
 
@@ -500,6 +505,67 @@ def pedal_marker(
     return best
 
 
+@dataclass(frozen=True)
+class PedalSpindle:
+    """The pedal spindle's sagittal path found from two foot markers (`pedal_spindle`)."""
+
+    xy: np.ndarray  # (n, 2) path, m, in the plane the markers were given in (NaN: no markers)
+    centre: np.ndarray  # the bottom bracket, m
+    radius_m: float  # crank length as the markers see it
+    rms_m: float  # RMS distance of the path from its circle
+    in_foot_m: tuple[float, float]  # spindle from the heel: along heel->toe, and normal to it
+
+
+def pedal_spindle(heel_xy: np.ndarray, toe_xy: np.ndarray) -> PedalSpindle:
+    """The pedal spindle from the heel and toe markers' sagittal (forward, up) paths.
+
+    A shoe clipped to its pedal turns about the spindle, and the spindle about the bottom
+    bracket: the one point fixed in the foot that moves on a circle is the spindle. It is
+    found as the point (a along heel->toe, b normal to it, from the heel) whose path fits a
+    circle best (least squares on the distances, 5 unknowns: a, b, centre, radius), started
+    from the best of a 1-cm grid of points over the foot. Its angle about the centre is the
+    crank angle of that side (0 = up, forward positive) with no marker-dependent offset; a
+    single foot marker's angle differs from it by a few degrees that vary with the ankle
+    (on the sit-stand trial the toe, heel and 5th-metatarsal markers time the mocap up to
+    30 ms apart). Frames missing a marker are left out of the fit and NaN in the path.
+    """
+    from scipy.optimize import least_squares  # a heavy import, only here
+
+    heel, toe = np.asarray(heel_xy, float), np.asarray(toe_xy, float)
+    ok = np.isfinite(heel).all(axis=1) & np.isfinite(toe).all(axis=1)
+    if ok.sum() < 10:
+        raise NotSynchronisable("fewer than 10 frames have both foot markers")
+    with np.errstate(invalid="ignore"):
+        u = (toe - heel) / np.linalg.norm(toe - heel, axis=1, keepdims=True)
+    n = np.column_stack([-u[:, 1], u[:, 0]])  # u turned +90 deg: up for a level foot
+
+    def path(a: float, b: float) -> np.ndarray:
+        return heel + a * u + b * n
+
+    def misfit(ab: tuple[float, float]) -> float:
+        xy = path(*ab)[ok]
+        c, r = fit_circle(xy)
+        return float(np.mean((np.linalg.norm(xy - c, axis=1) - r) ** 2))
+
+    length = float(np.median(np.linalg.norm(toe - heel, axis=1)[ok]))
+    grid = [
+        (float(a), float(b))
+        for a in np.arange(0.0, length + 1e-9, 0.01)
+        for b in np.arange(-0.5 * length, 0.5 * length + 1e-9, 0.01)
+    ]
+    a0, b0 = min(grid, key=misfit)
+    c0, r0 = fit_circle(path(a0, b0)[ok])
+
+    def resid(x: np.ndarray) -> np.ndarray:
+        return np.linalg.norm(path(x[0], x[1])[ok] - x[2:4], axis=1) - x[4]
+
+    fit = least_squares(resid, np.array([a0, b0, *c0, r0]))
+    a, b, cx, cy, r = (float(v) for v in fit.x)
+    return PedalSpindle(
+        path(a, b), np.array([cx, cy]), abs(r), float(np.sqrt(np.mean(fit.fun**2))), (a, b)
+    )
+
+
 def sync_mocap_to_crank(
     marker_t: np.ndarray,
     foot_xy: np.ndarray,
@@ -511,6 +577,7 @@ def sync_mocap_to_crank(
     window_s: float = 20.0,
     angle_offset_rad: float | None = None,
     min_quality: float = MIN_MOCAP_QUALITY,
+    monotonic: bool = True,
 ) -> ClockMap:
     """Mocap clock onto the ergometer clock by matching the foot (pedal) marker's angle
     about the bottom bracket with the ergometer crank angle (Sec. 4.1).
@@ -522,7 +589,14 @@ def sync_mocap_to_crank(
     between marker and crank are estimated; quality = mean resultant length of the angle
     residual (1 = perfect). At a steady cadence a free marker-crank angle trades off against
     the time offset (only cadence changes pin it down); pass ``angle_offset_rad`` (marker
-    angle minus crank angle) when the marker placement is known, or include the start.
+    angle minus crank angle) when the marker placement is known (a pedal spindle:
+    `pedal_spindle`), or include the start. With it the quality is the mean cosine of the
+    residual, and the offset is known within a revolution; the revolution is the one whose
+    slow cadence changes match best, refused when the next best whole-revolution shift fits
+    less than MIN_REVOLUTION_CONTRAST times worse. ``monotonic``: the crank angle is events
+    of a crank that only turns forward (running maximum against jitter); False for a
+    continuous angle that may turn back (rocking after a trial). ``details`` also give the
+    RMS angle residual and the runner-up revolution.
     ``NotSynchronisable`` when the best quality is below ``min_quality``.
     """
     ok = np.isfinite(foot_xy).all(axis=1)
@@ -532,7 +606,9 @@ def sync_mocap_to_crank(
         xy = sagittal_projection(xy)
     centre, radius = fit_circle(xy)
     phi = np.arctan2(xy[:, 0] - centre[0], xy[:, 1] - centre[1])
-    th_crank = np.maximum.accumulate(np.unwrap(crank_angle))
+    th_crank = np.unwrap(crank_angle)
+    if monotonic:
+        th_crank = np.maximum.accumulate(th_crank)
     kw = {
         "max_lag_s": max_lag_s,
         "step_s": step_s,
@@ -551,6 +627,14 @@ def sync_mocap_to_crank(
             f"the foot marker's angle follows the crank angle only loosely (mean resultant "
             f"length {best.quality:.2f} < {min_quality:g}): not a pedal marker, or the "
             "records do not overlap"
+        )
+    contrast = best.details.get("revolution_contrast")
+    if angle_offset_rad is not None and contrast is not None and contrast < MIN_REVOLUTION_CONTRAST:
+        shift = best.details["runner_up_offset_s"] - best.offset_s
+        raise NotSynchronisable(
+            f"the crank angle pins the offset within a revolution, but not which revolution: "
+            f"shifted by {shift:+.3f} s it fits only {contrast:.2f}x worse (at least "
+            f"{MIN_REVOLUTION_CONTRAST:g}x needed): the cadence is too steady over the record"
         )
     return best
 
@@ -610,7 +694,22 @@ def _mocap_lag(
     i = int(np.argmax(sc))
     tau = best(taus[i] - 2 / fs, taus[i] + 2 / fs)
     q, m = score(tau)
-    drift, details = 0.0, {}
+    details = {}
+    ends = np.interp([mt[0] + tau, mt[-1] + tau], crank_t, th_crank)
+    cadence = float(ends[1] - ends[0]) / float(mt[-1] - mt[0])  # over the matched record
+    j = _runner_up(taus, sc, tau, cadence)
+    if j is not None:  # the next-best revolution, refined as the best was
+        tau2 = best(taus[j] - 2 / fs, taus[j] + 2 / fs)
+        q2 = score(tau2)[0]
+        details = {
+            "runner_up_offset_s": float(tau2),
+            "runner_up_quality": float(q2),
+            "revolution_contrast": float((1.0 - q2) / max(1.0 - q, 1e-12)),
+        }
+    phase = np.exp(-1j * np.angle(m)) if rot is None else rot
+    resid = np.angle(z * np.exp(-1j * np.interp(mt + tau, crank_t, th_crank)) * phase)
+    details["residual_rms_rad"] = float(np.sqrt(np.mean(resid**2)))
+    drift = 0.0
     dur = mt[-1] - mt[0]
     if dur >= 3 * window_s:  # drift: re-fit the offset per window, regress on mocap time
         edges = np.searchsorted(mt, mt[0] + window_s * np.arange(int(dur // window_s) + 1))
@@ -627,7 +726,7 @@ def _mocap_lag(
             float(resid @ resid) / max(len(c) - 2, 1) / max(((c - c.mean()) ** 2).sum(), 1e-12)
         )
         sig = abs(coef[1]) * dur > 0.5 * float(np.median(np.diff(mt))) and abs(coef[1]) > 3 * se
-        details = {"drift_se": se, "drift_significant": bool(sig)}
+        details.update(drift_se=se, drift_significant=bool(sig))
         if sig:
             tau, drift = float(coef[0]), float(coef[1])
     return ClockMap(
@@ -642,6 +741,15 @@ def _mocap_lag(
             **details,
         },
     )
+
+
+def _runner_up(taus: np.ndarray, sc: np.ndarray, tau: float, cadence_rad_s: float) -> int | None:
+    """Index of the best coarse offset at least half a revolution from ``tau``: the next-best
+    whole-revolution shift (at a steady cadence the score repeats every revolution)."""
+    if not cadence_rad_s > 0:
+        return None
+    far = np.isfinite(sc) & (np.abs(taus - tau) > math.pi / cadence_rad_s)
+    return int(np.argmax(np.where(far, sc, -np.inf))) if far.any() else None
 
 
 def with_reference_clock(m: ClockMap, ref: ClockMap) -> ClockMap:

@@ -5,32 +5,44 @@
 * files recorded by the same device (MetaWear gyro + accel, reed + crank torque) share a
   clock: ``same_clock={"crank_imu_gyro": "crank_imu_acc", "crank_reed": "crank_pm"}``;
 * ergometer crank-angle events -> cadence cross-correlation with the crank gyro;
-* mocap -> the ergometer crank angle vs the foot (pedal) marker (Sec. 4.1), found by its
-  crank-sized circle unless named;
+* mocap -> the ergometer crank angle (5-deg events, or a Spike2 angle channel) vs the pedal:
+  the pedal spindle found from the heel and toe markers (`clocks.pedal_spindle`), whose angle
+  about the bottom bracket is the crank angle itself, when a known marker set gives them;
+  else a foot (pedal) marker found by its crank-sized circle, or named (Sec. 4.1);
 * timing gates -> gate release at crank-motion onset (Sec. 5.1.1).
-The result is a TrialClocks: offsets per recording, never modified raw data; a recording
-whose data cannot time it reliably is left without a clock map, with the reason.
+The reference is a crank accelerometer, or, in a lab trial without one (ergometer + motion
+capture), the ergometer's own clock. The result is a TrialClocks: offsets per recording,
+never modified raw data; a recording whose data cannot time it reliably is left without a
+clock map, with the reason.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
 import pandas as pd
 
 from backend.ingest.clocks import (
+    ClockMap,
     NotSynchronisable,
     TrialClocks,
     cadence_from_events,
     pedal_marker,
+    pedal_spindle,
     sync_by_accel,
     sync_by_signal,
     sync_gates_to_onset,
     sync_mocap_to_crank,
     with_reference_clock,
 )
+from backend.ingest.ergometer import crank_from_angle_channel
+from backend.ingest.joint_angles import lab_axes, leg_points, sagittal
 from backend.ingest.parsed import ParsedRecording, ParsedStream
+
+# ergometer streams that carry a crank angle a mocap recording can be timed on
+CRANK_ANGLE_STREAMS = ("crank_events", "crank_angle")
 
 
 def accel_stream(rec: ParsedRecording) -> ParsedStream | None:
@@ -60,12 +72,18 @@ def synchronise_recordings(
     same_clock = dict(same_clock or {})
     sync = TrialClocks(reference)
     ref_acc = accel_stream(recs[reference])
-    if ref_acc is None:
-        raise ValueError(f"reference '{reference}' has no accelerometer stream")
+    if ref_acc is None and not set(CRANK_ANGLE_STREAMS) & set(recs[reference].streams):
+        raise ValueError(
+            f"reference '{reference}' has neither an accelerometer nor an ergometer crank angle"
+        )
     pending = [k for k in recs if k != reference and k not in same_clock]
     for key in pending:
         acc = accel_stream(recs[key])
-        if acc is not None:
+        if acc is not None and ref_acc is None:
+            sync.unsynchronised[key] = (
+                "cannot synchronise on the accelerometer: the reference recording has none"
+            )
+        elif acc is not None:
             try:
                 sync.clocks[key] = sync_by_accel(ref_acc, acc, max_lag_s=max_lag_s)
             except NotSynchronisable as exc:
@@ -100,7 +118,12 @@ def synchronise_recordings(
             sync.clocks[key] = sync_gates_to_onset(float(g["time_s"].iloc[0]), *gyro)
     _share_clocks(sync, same_clock)  # second pass: owners synced above
     erg = next(
-        (k for k, r in recs.items() if "crank_events" in r.streams and k in sync.clocks), None
+        (
+            k
+            for k, r in recs.items()
+            if set(CRANK_ANGLE_STREAMS) & set(r.streams) and k in sync.clocks
+        ),
+        None,
     )
     for key, rec in recs.items():
         if rec.device_kind != "mocap" or key in sync.clocks or key in sync.unsynchronised:
@@ -111,33 +134,95 @@ def synchronise_recordings(
                 "synchronised ergometer crank-angle recording is in the trial"
             )
             continue
-        mk = rec.stream("markers")
-        if foot_marker is None:
-            marker = pedal_marker(_markers(mk))
-            if marker is None:
-                sync.unsynchronised[key] = (
-                    "cannot synchronise mocap: no marker circles the bottom bracket at a "
-                    "crank's radius (name the pedal/toe marker as foot_marker)"
-                )
-                continue
-            foot = mk.data[[f"{marker}_{a}_m" for a in "xyz"]].to_numpy()  # lab axes unknown
-        else:
-            marker = foot_marker
-            foot = mk.data[[f"{marker}_x_m", f"{marker}_y_m"]].to_numpy()
-        ev = recs[erg].stream("crank_events")
         try:
-            m = sync_mocap_to_crank(
-                mk.time, foot, ev.time, ev.data["crank_angle_rad"].to_numpy(), max_lag_s=max_lag_s
-            )
+            m = sync_mocap(rec.stream("markers"), recs[erg], foot_marker, max_lag_s)
         except NotSynchronisable as exc:
-            sync.unsynchronised[key] = f"cannot synchronise mocap on marker {marker}: {exc}"
+            sync.unsynchronised[key] = str(exc)
             continue
-        m = replace(m, details={**m.details, "foot_marker": marker})
         sync.clocks[key] = with_reference_clock(m, sync.clocks[erg])
     for key, rec in recs.items():
         if key not in sync.clocks and key not in sync.unsynchronised:
             sync.unsynchronised[key] = _no_method(key, rec, same_clock, crank_gyro, gyro)
     return sync
+
+
+def ergometer_crank_angle(rec: ParsedRecording) -> tuple[np.ndarray, np.ndarray, bool]:
+    """(device time, total crank angle in StartLab's convention, whether the crank only turns
+    forward) of an ergometer recording: its 5-deg angle events (ergometer_angle/1: 0 = right
+    crank at TDC), else its Spike2 angle channel (`ergometer.crank_from_angle_channel`)."""
+    if "crank_events" in rec.streams:
+        ev = rec.stream("crank_events")
+        return ev.time, ev.data["crank_angle_rad"].to_numpy(), True
+    st = rec.stream("crank_angle")
+    crank = crank_from_angle_channel(st.time, st.data["crank_angle_rad"].to_numpy())
+    return crank.t, crank.angle_rad, False
+
+
+def sync_mocap(
+    mk: ParsedStream, erg: ParsedRecording, foot_marker: str | None, max_lag_s: float
+) -> ClockMap:
+    """Mocap clock onto the ergometer's by the crank angle both see (Sec. 4.1: the thesis
+    aligned "the crank angle and the position of the foot marker" by hand).
+
+    With a known marker set's hip, heel and toe on a leg (the right first, the leg Sec. 4.1
+    measures): lab axes from the markers (`joint_angles.lab_axes`), the pedal spindle's path
+    in the sagittal plane (`clocks.pedal_spindle`), whose angle about its circle's centre is
+    that side's crank angle (the left one half a revolution on), so the marker-crank angle is
+    known and the time offset alone is fitted. Otherwise (or with ``foot_marker`` named) the
+    old way: a foot marker's angle, with the marker-crank angle fitted too, which a steady
+    cadence leaves poorly determined. NotSynchronisable says why not."""
+    crank_t, crank, monotonic = ergometer_crank_angle(erg)
+    legs = {side: leg_points(mk.data, side, ("hip", "heel", "toe")) for side in ("right", "left")}
+    side = next((s for s in ("right", "left") if legs[s] is not None), None)
+    if foot_marker is None and side is not None:
+        points, names = legs[side]
+        forward, up = lab_axes(points["hip"], points["toe"])
+        offset = 0.0 if side == "right" else math.pi  # spindle angle - right crank angle
+        try:
+            spindle = pedal_spindle(
+                sagittal(points["heel"], forward, up), sagittal(points["toe"], forward, up)
+            )
+            m = sync_mocap_to_crank(
+                mk.time,
+                spindle.xy,
+                crank_t,
+                crank,
+                max_lag_s=max_lag_s,
+                angle_offset_rad=offset,
+                monotonic=monotonic,
+            )
+        except NotSynchronisable as exc:
+            raise NotSynchronisable(
+                f"cannot synchronise mocap on the {side} pedal spindle: {exc}"
+            ) from None
+        details = {
+            **m.details,
+            "side": side,
+            "foot_markers": [*names["heel"], *names["toe"]],
+            "lab_axes": {"forward": forward, "up": up},
+            "spindle_in_foot_m": list(spindle.in_foot_m),
+            "crank_radius_m": spindle.radius_m,
+            "spindle_circle_rms_m": spindle.rms_m,
+        }
+        return replace(m, method="crank_angle_vs_pedal_spindle", details=details)
+    if foot_marker is None:
+        marker = pedal_marker(_markers(mk))
+        if marker is None:
+            raise NotSynchronisable(
+                "cannot synchronise mocap: no marker circles the bottom bracket at a crank's "
+                "radius (name the pedal/toe marker as foot_marker)"
+            )
+        foot = mk.data[[f"{marker}_{a}_m" for a in "xyz"]].to_numpy()  # lab axes unknown
+    else:
+        marker = foot_marker
+        foot = mk.data[[f"{marker}_x_m", f"{marker}_y_m"]].to_numpy()
+    try:
+        m = sync_mocap_to_crank(
+            mk.time, foot, crank_t, crank, max_lag_s=max_lag_s, monotonic=monotonic
+        )
+    except NotSynchronisable as exc:
+        raise NotSynchronisable(f"cannot synchronise mocap on marker {marker}: {exc}") from None
+    return replace(m, details={**m.details, "foot_marker": marker})
 
 
 def _markers(stream: ParsedStream) -> dict[str, np.ndarray]:

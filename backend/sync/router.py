@@ -31,8 +31,10 @@ def sync_trial(
     trial_id: int, user: CurrentUser, db: DB, settings: AppSettings, body: SyncIn | None = None
 ) -> dict:
     """Align every stream of the trial on one clock (accelerometer cross-correlation, shared
-    device clocks, crank-motion onset for timing gates; thesis Sec. 4.1, 5.1.1). Streams
-    with a manual override keep it."""
+    device clocks, the ergometer crank angle vs the pedal spindle for motion capture,
+    crank-motion onset for timing gates; thesis Sec. 4.1, 5.1.1). A trial without a crank
+    IMU (ergometer + motion capture) runs on the ergometer's clock. Streams with a manual
+    override keep it."""
     trial = get_owned(db, Trial, trial_id, user)
     plan = None
     if body is not None and body.reference_recording_id is not None:

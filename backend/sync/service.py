@@ -19,7 +19,7 @@ from sqlalchemy.orm import Session
 from backend.db.models import Recording, Stream, Trial
 from backend.ingest.clocks import ClockMap
 from backend.ingest.parsed import TIME, ParsedRecording, ParsedStream, measured_rate
-from backend.ingest.synchronise import accel_stream, synchronise_recordings
+from backend.ingest.synchronise import CRANK_ANGLE_STREAMS, accel_stream, synchronise_recordings
 from backend.recordings.service import json_safe
 
 
@@ -76,15 +76,25 @@ def clock_identity(rec: ParsedRecording) -> tuple[str, str] | None:
 
 
 def default_plan(recs: dict[int, ParsedRecording], names: dict[int, str]) -> SyncPlan:
-    """Reference = a crank accelerometer if any, else the first accelerometer; files whose
-    content names the same clock (`clock_identity`) share it (owner: the member with an
-    accelerometer, else the member with crank-angle events: an ergometer's torque file is
-    timed by its angle file of the same device); every other file's clock is measured."""
+    """Reference = a crank accelerometer if any, else the first accelerometer, else (a lab
+    trial of an ergometer and motion capture) the first ergometer recording with a crank
+    angle; files whose content names the same clock (`clock_identity`) share it (owner: the
+    member with an accelerometer, else the member with crank-angle events: an ergometer's
+    torque file is timed by its angle file of the same device); every other file's clock is
+    measured."""
     with_acc = [k for k, r in recs.items() if accel_stream(r) is not None]
-    if not with_acc:
-        raise SyncError("no recording of this trial has an accelerometer to synchronise on")
+    with_angle = [
+        k
+        for k, r in recs.items()
+        if r.device_kind == "ergometer" and set(CRANK_ANGLE_STREAMS) & set(r.streams)
+    ]
+    if not with_acc and not with_angle:
+        raise SyncError(
+            "no recording of this trial has an accelerometer or an ergometer crank angle to "
+            "synchronise on"
+        )
     crank = [k for k in with_acc if "crank" in names[k].lower() and recs[k].device_kind == "imu"]
-    reference = (crank or with_acc)[0]
+    reference = (crank or with_acc or with_angle)[0]
     groups: dict[object, list[int]] = {}
     for k, rec in recs.items():
         groups.setdefault(clock_identity(rec) or ("own", k), []).append(k)
