@@ -165,6 +165,7 @@ def test_every_accepted_job_builds_and_starts_solving(kind, tmp_path_factory):
         )
         assert summary["status"] in OK_STATUSES, summary["status"]
         assert np.isfinite(summary["objective"])
+        assert isinstance(summary["bounds_active"], list)  # every kind says what it rides
 
     accepted_builds()
 

@@ -20,6 +20,7 @@ router = APIRouter(prefix="/api/jobs", tags=["jobs"])
 
 def _out(db: DB, job: Job) -> JobOut:
     out = JobOut.model_validate(job)
+    out.warnings = service.job_warnings(db, job)
     result = db.scalar(select(Result).where(Result.job_id == job.id))
     if result is not None:
         out.result = result.summary

@@ -78,6 +78,10 @@ class JobOut(RowOut):
     started_at: datetime | None
     finished_at: datetime | None
     result: dict[str, Any] | None = None
+    # what the submission check found, e.g. a tracked trial beyond a model bound: signal,
+    # label, side, measured_peak, bound, unit (SI), first_exceeded_s, time_beyond_s,
+    # setting (the field that moves the bound, or null), message
+    warnings: list[dict[str, Any]] = Field(default_factory=list)
 
 
 class JobEventOut(RowOut):

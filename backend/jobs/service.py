@@ -17,25 +17,37 @@ from sqlalchemy.orm import Session
 
 from backend.athletes.service import athlete_settings
 from backend.db.engine import session_scope
-from backend.db.models import Athlete, Job, JobStatus, Trial, User
+from backend.db.models import Athlete, Job, JobEvent, JobStatus, Trial, User
 from backend.http.deps import get_owned
 from backend.http.errors import ApiProblem, invalid_request
 from backend.jobs import lifecycle
 from backend.jobs.sweep import start_sweep
 from backend.settings import Settings
 from backend.taskqueue import send_group, send_job
-from worker.problems.contract import SIMULATIONS, SWEEP, SweepSettings
+from worker.problems.contract import (
+    SIMULATIONS,
+    SWEEP,
+    ErgometerTrackingSettings,
+    SweepSettings,
+    trial_beyond_bounds,
+)
 
 log = logging.getLogger(__name__)
 
 
+WARNING = "warning"  # job event kind: what the submission check found (job_warnings)
+
+
 @dataclass
 class Prepared:
-    """A validated submission: the job's settings, and for a sweep each grid point's."""
+    """A validated submission: the job's settings, and for a sweep each grid point's; the
+    warnings of each (a tracking trial beyond a model bound: `bound_warnings`)."""
 
     body: Any  # one of backend.jobs.schemas.JOB_MODELS
     settings: dict[str, Any]
     children: list[dict[str, Any]] = field(default_factory=list)
+    warnings: list[dict[str, Any]] = field(default_factory=list)
+    child_warnings: list[list[dict[str, Any]]] = field(default_factory=list)
 
 
 def find_by_idempotency_key(db: Session, team_id: int, key: str) -> Job | None:
@@ -59,7 +71,16 @@ def prepare(db: Session, user: User, body: Any, settings: Settings) -> Prepared:
         s = _with_athlete(s, given, athlete, ["settings"])
     if body.kind == "ergometer-tracking":
         s = _with_trial(db, s, given, trial, settings)
-    return Prepared(body, s.model_dump(mode="json"))
+    return Prepared(body, s.model_dump(mode="json"), warnings=bound_warnings(s))
+
+
+def bound_warnings(s: BaseModel) -> list[dict[str, Any]]:
+    """A tracking job is accepted when its measured data lie beyond a bound of the model (the
+    fit then rides the bound there, and its result says so in summary.bounds_active), with
+    one warning per signal: what it reaches, the bound, from when, the setting to change.
+    Not refused: the rest of the trial is still fitted, the coach may want exactly that, and
+    the setting is one field away."""
+    return trial_beyond_bounds(s) if isinstance(s, ErgometerTrackingSettings) else []
 
 
 def _may_take_athlete(body: Any) -> bool:
@@ -128,13 +149,23 @@ def _with_trial(
 
 def _prepare_sweep(body: Any, athlete: dict | None) -> Prepared:
     sweep = body.settings
-    children = []
+    children, child_warnings = [], []
     for point, child in _expand(sweep):
         if sweep.kind in SIMULATIONS:
             given = child.model_fields_set
             child = _with_athlete(child, given, athlete, ["settings", f"grid {point}"])
         children.append(child.model_dump(mode="json"))
-    return Prepared(body, sweep.model_dump(mode="json"), children)
+        child_warnings.append(bound_warnings(child))
+    distinct = {w["message"]: w for ws in child_warnings for w in ws}
+    return Prepared(
+        body, sweep.model_dump(mode="json"), children, list(distinct.values()), child_warnings
+    )
+
+
+def job_warnings(db: Session, job: Job) -> list[dict[str, Any]]:
+    """The warnings the submission check recorded for `job` (events of kind WARNING)."""
+    q = select(JobEvent.data).where(JobEvent.job_id == job.id, JobEvent.kind == WARNING)
+    return [w for data in db.scalars(q.order_by(JobEvent.id)) for w in data["warnings"]]
 
 
 def _expand(sweep: SweepSettings) -> list[tuple[dict, BaseModel]]:
@@ -183,6 +214,7 @@ def create_rows(db: Session, user: User, p: Prepared) -> tuple[Job, list[Job]]:
         idempotency_key=p.body.idempotency_key,
         **common,
     )
+    _record_warnings(db, job, p.warnings)
     if p.body.kind != SWEEP:
         return job, [job]
     start_sweep(db, job, len(p.children))
@@ -190,7 +222,14 @@ def create_rows(db: Session, user: User, p: Prepared) -> tuple[Job, list[Job]]:
     children = [
         lifecycle.create(db, kind=kind, settings=s, parent_id=job.id, **common) for s in p.children
     ]
+    for child, warnings in zip(children, p.child_warnings, strict=False):
+        _record_warnings(db, child, warnings)
     return job, children
+
+
+def _record_warnings(db: Session, job: Job, warnings: list[dict[str, Any]]) -> None:
+    if warnings:
+        lifecycle.add_event(db, job, WARNING, {"warnings": warnings})
 
 
 def commit_once(db: Session, team_id: int, key: str | None) -> Job | None:

@@ -188,6 +188,7 @@ def job_page(
         children=children,
         title=KIND_TITLES.get(job.kind, job.kind),
         error=error_in_words(job.error),
+        warnings=service.job_warnings(db, job),
         crumbs=[("Simulations", "/jobs")],
     )
 

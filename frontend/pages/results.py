@@ -85,6 +85,69 @@ def headline(kind: str, s: dict[str, Any]) -> list[tuple[str, str]]:
     return out
 
 
+# summary["bounds_active"] kinds (worker/problems/bounds.py): a "limit" (Table A.1 angles and
+# rates, a problem constraint) cuts the motion short, a warning; torques at their capacity or
+# torque rates at the activation bound are what a maximal effort does, a note.
+FORM_SETTINGS = {"crank_rate_max", "crank_upper", "seat_clearance", "joint_margin"}  # advanced
+
+
+def _consequence(variable: str, side: str) -> str:
+    if variable == "crank_dot":
+        if side == "upper":
+            return "the model could not pedal faster"
+        return "the crank stood still (the model does not pedal backwards)"
+    if variable.endswith("_dot"):
+        return "the model could not move faster"
+    return "the model could not go beyond it"
+
+
+def _setting_advice(setting: str | None) -> str:
+    if setting is None:
+        return "a bound of the model, not a setting"
+    verb = "lower" if setting == "seat_clearance" else "raise"
+    where = "advanced settings" if setting in FORM_SETTINGS else "settings, API"
+    return f"{verb} {setting.replace('_', ' ')} ({where}: settings.{setting}) if the athlete did"
+
+
+def _limit_notice(e: dict[str, Any], phases: int) -> str:
+    bound = f"{number(e['bound'])} {e['unit']}".rstrip()
+    phase = f" ({e['phase']})" if phases > 1 else ""
+    return (
+        f"{e['label'].capitalize()} at its {e['side']} bound {bound} for "
+        f"{number(e['time_s'], 2)} s ({100 * e['fraction']:.0f} %) from "
+        f"{number(e['first_s'], 2)} s{phase}: {_consequence(e['variable'], e['side'])}; "
+        f"{_setting_advice(e['setting'])}."
+    )
+
+
+def _effort_note(entries: list[dict[str, Any]], what: str) -> str:
+    """One sentence: per variable, the share of the time at the bound (both sides)."""
+    share: dict[str, float] = {}
+    for e in entries:
+        share[e["label"]] = share.get(e["label"], 0.0) + e["fraction"]
+    parts = [f"{label} {100 * f:.0f} %" for label, f in sorted(share.items(), key=lambda x: -x[1])]
+    return f"{what}: {', '.join(parts)} of the time."
+
+
+def bound_notices(summary: dict[str, Any]) -> dict[str, Any]:
+    """The result page's words for summary["bounds_active"]: `limits` (one warning line per
+    bound ridden) and `effort` (notes on torques at capacity and rates at the activation
+    bound). A result solved before bounds were reported has neither."""
+    entries = summary.get("bounds_active") or []
+    phases = len({e["phase"] for e in entries})
+    limits = [_limit_notice(e, phases) for e in entries if e["kind"] == "limit"]
+    effort = []
+    capacity = [e for e in entries if e["kind"] == "capacity"]
+    if capacity:
+        effort.append(
+            _effort_note(capacity, "Joint torques at the athlete's capacity (eq. 3.8/3.9)")
+        )
+    rates = [e for e in entries if e["kind"] == "activation"]
+    if rates:
+        effort.append(_effort_note(rates, "Torque rates at the activation bound (Sec. 3.4.1)"))
+    return {"limits": limits, "effort": effort}
+
+
 def _result(db: DB, job: Job) -> Result:
     result = db.scalar(select(Result).where(Result.job_id == job.id))
     if result is None:
@@ -126,6 +189,7 @@ def result_page(
         summary=summary,
         preliminary=result is None,
         headline=headline(job.kind, summary),
+        bounds=bound_notices(summary),
         convergence=meta.get("convergence", {}),
         audit=meta.get("audit", {}),
         trials=trials,

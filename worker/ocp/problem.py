@@ -113,6 +113,7 @@ class Phase:
     mayer: optional M(x0, xf, T, p) -> scalar.
     data: optional (t, values[n_t, n_d]) time series of known signals, phase-local time.
     algebraic_scale / path_scale: divide residuals for conditioning (default 1 / from bounds).
+    path_names: optional names of the path rows (e.g. for reports of active bounds).
     """
 
     name: str
@@ -125,6 +126,7 @@ class Phase:
     algebraic: FunctionSpec = None
     path: FunctionSpec = None
     path_bounds: tuple[Sequence[float], Sequence[float]] | None = None
+    path_names: Sequence[str] = ()  # optional, one per path row (reports name them)
     lagrange: FunctionSpec = None
     mayer: FunctionSpec = None
     boundary: FunctionSpec = None
@@ -222,6 +224,10 @@ class Phase:
         )
         self.n_g, self.n_h, self.n_b = g.numel(), h.numel(), b.numel()
         self.h_lb, self.h_ub = self._pair(self.path_bounds, self.n_h, "path_bounds")
+        if self.path_names and len(self.path_names) != self.n_h:
+            raise ValueError(
+                f"phase {self.name}: {self.n_h} path rows, path_names has {len(self.path_names)}"
+            )
         self.b_lb, self.b_ub = self._pair(self.boundary_bounds, self.n_b, "boundary_bounds")
         self.xlb, self.xub = bounds_array(self.states, self.x_bounds, "x_bounds")
         self.ulb, self.uub = bounds_array(self.controls, self.u_bounds, "u_bounds")

@@ -32,7 +32,7 @@ from .guess import (
     project_guess,
     rising_cadence,
 )
-from .phase import PhaseSpec, build_phase, names
+from .phase import PhaseSpec, build_phase, names, rate_bounds
 from .runner import BuiltProblem, ProblemDefinition, check_model, settings_model
 
 OBJECTIVE_SCALE = 10.0
@@ -78,7 +78,7 @@ def build(
         model=model,
         duration=s.duration,
         p_map=lambda p: p,
-        q_bounds={"crank": (0.0, s.crank_upper)},
+        q_bounds={"crank": (0.0, s.crank_upper), **rate_bounds(s)},
         x0_bounds=start,
         mayer=lambda _x0, xf, T, p: -xf[ic],
         capacity_eps=s.capacity_eps,

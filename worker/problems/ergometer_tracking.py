@@ -37,7 +37,7 @@ from .audit import derived_frame
 from .contract import ErgometerTrackingSettings, TrialData
 from .contract.problems import SIGNALS
 from .guess import follow_crank, inverse_dynamics, motion_values, pose_table, project_guess
-from .phase import PhaseSpec, applied_torque, build_phase
+from .phase import PhaseSpec, applied_torque, build_phase, rate_bounds
 from .points import FPS, frame_times, measured_frame
 from .runner import BuiltProblem, ProblemDefinition, check_model, settings_model
 
@@ -109,7 +109,7 @@ def build(s: ErgometerTrackingSettings, model=None, loop_tol: float | None = Non
         c = p[n_model:]
         return ca.dot(c[: len(SIGNALS)], (sim - d) ** 2) + c[len(SIGNALS)] * ca.sumsqr(tau)
 
-    qb = {"crank": (0.0, s.crank_upper)}
+    qb = {"crank": (0.0, s.crank_upper), **rate_bounds(s)}
     for k, name in zip(("hip", "knee", "ankle"), ("hip_r", "knee_r", "ankle_r"), strict=True):
         if k == "hip" and from_vertical:
             continue  # the data bound the thigh angle, not the hip coordinate (vs the trunk)

@@ -41,14 +41,16 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import get_args
+from typing import Any, get_args
 
 import casadi as ca
 import numpy as np
 
 from worker.ocp import Phase
 from worker.sim.dae import semi_explicit_dae
+from worker.sim.limits import CRANK_RATE_BOUNDS
 from worker.sim.multibody import MultibodyModel
+from worker.sim.names import ARM_JOINTS, LEG_JOINTS
 from worker.sim.smoothing import neg, pos
 
 from .contract.problems import BAUMGARTE_ALPHA, TorqueModel
@@ -152,6 +154,22 @@ def state_bounds(
     return b
 
 
+def rate_bounds(settings: Any) -> dict[str, tuple[float, float]]:
+    """`q_bounds` overrides of the crank and joint angular velocities from the settings
+    (crank_rate_max, joint_rate_max; Table A.1 by default), by coordinate rate name: states
+    of the joint-coordinate models, limit rows of the minimal-coordinate ones (same names).
+    Names a model does not have are not used."""
+    out = {"crank_dot": (CRANK_RATE_BOUNDS[0], float(settings.crank_rate_max))}
+    rates = settings.joint_rate_max
+    for joint in LEG_JOINTS:
+        v = float(getattr(rates, joint))
+        out.update({f"{joint}_{side}_dot": (-v, v) for side in ("r", "l")})
+    for joint in ARM_JOINTS:  # the lumped arm pair (Sec. 3.3): no side
+        v = float(getattr(rates, joint))
+        out[f"{joint}_dot"] = (-v, v)
+    return out
+
+
 def limit_bounds(
     model: MultibodyModel, q_over: Mapping[str, tuple[float, float]]
 ) -> tuple[list[float], list[float]]:
@@ -218,8 +236,18 @@ def build_phase(spec: PhaseSpec) -> Phase:
         + list(m.limit_scale)
     )
     assert len(h_lb) == nc + n_cap + n_extra + n_lim
+    h_names = (
+        [f"loop_{c}" for c in m.c_names]
+        + ([f"capacity_pos_{n}" for n in m.tau_names] if cap_rows else [])
+        + ([f"capacity_neg_{n}" for n in m.tau_names] if cap_rows else [])
+        + [e[0] for e in spec.extra_path]
+        + list(m.limit_names)
+    )
     xb = state_bounds(m, spec.q_bounds, spec.torque_model)
-    x_scale = {k: max(abs(lo), abs(hi), 1e-3) for k, (lo, hi) in xb.items()}
+    # scales from the model's own bounds: a rate bound moved by the settings (rate_bounds)
+    # keeps the NLP's layout, so a neighbour's solution still warm-starts it (store.py)
+    own = state_bounds(m, {}, spec.torque_model)
+    x_scale = {k: max(abs(lo), abs(hi), 1e-3) for k, (lo, hi) in own.items()}
     for n in m.q_names:  # angles: scale ~1 rad rather than the (wide) bound magnitude
         lo, hi = xb[n]
         x_scale[n] = max(1.0, min(abs(lo), abs(hi), 0.5 * (hi - lo)))
@@ -235,6 +263,7 @@ def build_phase(spec: PhaseSpec) -> Phase:
         algebraic_scale=[RESIDUAL_SCALE] * nq + [ACC_SCALE] * nc,
         path=path,
         path_bounds=(h_lb, h_ub),
+        path_names=h_names,
         path_scale=h_scale,
         lagrange=spec.lagrange,
         mayer=spec.mayer,

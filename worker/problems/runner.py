@@ -13,6 +13,8 @@ worker/ocp/mesh.py) with the problem settings' `SolverSettings`; `ProblemHooks` 
 - warm starts from the solution store (`store.py`): each mesh starts from the nearest stored
   solution of the same NLP (with its multipliers) when there is one close enough, and every
   mesh IPOPT solved is kept for later jobs.
+- the bounds an answer rides (summary["bounds_active"], bounds.py), for every problem and
+  for the preliminary answer alike (both are summarised by `finish`).
 - a preliminary answer: with several meshes, the first mesh's result is handed to
   `preliminary` (saved and announced by the job service) as soon as it exists, marked
   `summary.preliminary = true`; the converged answer replaces it.
@@ -48,6 +50,7 @@ from worker.sim import build_model
 from worker.sim.multibody import MultibodyModel
 
 from .audit import derived_frame, energy_audit, loop_error
+from .bounds import bounds_active
 from .contract import LOOP_TOL
 from .phase import PhaseSpec, prescale_guess_torques
 from .points import points_frame
@@ -136,6 +139,11 @@ class ProblemHooks(RefinementHooks):
         "fine-sampled loop error <= {path_tol} m, IPOPT success, work-energy audit not flagged"
     )
     converged_reason = "objective change, loop error and audit within tolerance"
+    error_rule = (
+        "largest relative local error <= {defect_tol} on a tight-band mesh, fine-sampled loop "
+        "error <= {path_tol} m, IPOPT success, work-energy audit not flagged"
+    )
+    error_reason = "local error, loop error and audit within tolerance"
 
     def __init__(
         self,
@@ -217,15 +225,25 @@ class ProblemHooks(RefinementHooks):
                 "reason": f"preliminary: mesh 1 of up to {self.n_meshes}, refinement running",
                 "meshes": [record],
                 "t_total": time.perf_counter() - self.t_start,
-                "rule": self.rule.format(
-                    objective_rtol=self.settings.solver.objective_rtol,
-                    path_tol=self.settings.solver.path_tol,
-                ),
+                "rule": self.rule_for(self.settings.solver),
             }
             pr = finish(self.problem, self.settings, solution, self.built, self.audit)
             pr.summary["preliminary"] = True
             self.preliminary(pr)
             solution.convergence = None
+
+    def interval_errors(self, solution: Solution) -> dict[str, np.ndarray] | None:
+        """A flagged audit's intervals: each one's positive work-energy gap against an equal
+        share of the threshold (sum of positive gaps <= audit_rtol · total work), so the
+        intervals that create the energy are split (error refinement)."""
+        audit = self.audit
+        if audit is None or not audit["flagged"]:
+            return None
+        gaps = {
+            name: np.maximum(np.asarray(a["gap"]), 0.0) for name, a in audit["per_phase"].items()
+        }
+        share = audit["threshold"] / max(sum(len(g) for g in gaps.values()), 1)
+        return {name: g / share for name, g in gaps.items()} if share > 0 else None
 
     def building(self, mesh_index: int, n_intervals: int) -> None:
         if self.progress is not None:  # NLP construction; the first one may compile C
@@ -377,6 +395,8 @@ def finish(
         "parameters": dict(solution.parameters),
         # both starts of the first mesh, the spread of their objectives (worker/ocp/mesh.py)
         "robustness": meshes[0].get("second_start"),
+        # the state, control and path bounds the answer rides (worker/problems/bounds.py)
+        "bounds_active": bounds_active(built, solution, settings),
         "timings": solution.stats.get("timings", {}),
     }
     summary.update(problem.summarize(settings, solution, derived))

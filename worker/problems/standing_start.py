@@ -29,7 +29,7 @@ from worker.sim.pose import solve_pose
 
 from .contract import StandingStartSettings
 from .guess import follow_crank, inverse_dynamics, motion_values, project_guess, rising_cadence
-from .phase import PhaseSpec, build_phase, names
+from .phase import PhaseSpec, build_phase, names, rate_bounds
 from .runner import BuiltProblem, ProblemDefinition, check_model
 
 SADDLE_NOSE = 0.13  # m, saddle nose ahead of the saddle reference point, assumption
@@ -141,6 +141,7 @@ def build(s: StandingStartSettings, models=None, loop_tol: float | None = None) 
         model=gate,
         duration=s.prelaunch,
         p_map=parameter_map(p_names, gate),
+        q_bounds=rate_bounds(s),
         x0_bounds={f"{n}_dot": (0.0, 0.0) for n in gate.q_names},
         extra_path=[("hip_seat", hip_margin_fun(gate, bike, s.seat_clearance), 0.0, np.inf, 0.05)],
         capacity_eps=s.capacity_eps,
@@ -152,6 +153,7 @@ def build(s: StandingStartSettings, models=None, loop_tol: float | None = None) 
         model=track,
         duration=s.launch,
         p_map=parameter_map(p_names, track),
+        q_bounds=rate_bounds(s),
         extra_path=[("hip_seat", hip_margin_fun(track, bike, s.seat_clearance), 0.0, np.inf, 0.05)],
         mayer=lambda x0, xf, T, p: -xf[ix],
         capacity_eps=s.capacity_eps,

@@ -248,25 +248,6 @@ def trunk_from_shoulder(shoulder, phi_trunk, tg: TrunkGeometry):
     return hip, com, xyph
 
 
-# Table A.1 bounds (rad); knee lower bound raised from 0.05 to 0.25 rad (see multibody.py)
-JOINT_BOUNDS = {
-    "wrist": (0.45, 1.75),
-    "elbow": (0.0, 1.45),
-    "shoulder": (0.1, 2.0),
-    "hip": (0.5, 2.7),
-    "knee": (0.25, 2.7),
-    "ankle": (-0.8, 0.65),
-}
-JOINT_RATE_BOUNDS = {
-    "wrist": 6.0,
-    "elbow": 8.0,
-    "shoulder": 9.0,
-    "hip": 9.0,
-    "knee": 10.0,
-    "ankle": 9.0,
-}
-
-
 def add_legs(b, athlete: AthleteBody, hip_point, phi_ref, hip_offset: float, passive_scale):
     """Both legs (thigh, shank, foot) hanging from `hip_point`; hip angle coordinate measured
     from the reference angle `phi_ref` (trunk, or the vertical for the fixed-hip ergometer).

@@ -28,8 +28,6 @@ from worker.sim.anthropometry import AthleteBody
 from worker.sim.bicycle import Bicycle
 from worker.sim.constants import picker, rider_constants, segments, trunk
 from worker.sim.cyclist import (
-    JOINT_BOUNDS,
-    JOINT_RATE_BOUNDS,
     SPINE_ANGLE,
     add_arms,
     add_legs,
@@ -42,6 +40,7 @@ from worker.sim.cyclist import (
     pedal_outputs,
     trunk_from_shoulder,
 )
+from worker.sim.limits import CRANK_BOUNDS, CRANK_RATE_BOUNDS, JOINT_BOUNDS, JOINT_RATE_BOUNDS
 from worker.sim.multibody import Body, ModelBuilder, MultibodyModel
 from worker.sim.passive_torque import ERGOMETER_HIP_OFFSET
 from worker.sim.pose import project_pose, solve_pose
@@ -49,8 +48,6 @@ from worker.sim.reduced import reduce_model
 
 ERGOMETER_INERTIA = 33.5  # kg m^2, Sec. 4.2.3 (fitted effective flywheel inertia)
 DEFAULT_CRANK_ANGLE = np.deg2rad(75.0)  # Sec. 4.3.2 initial guesses "crank at 75 degrees"
-CRANK_BOUNDS = (0.0, 55.0)  # rad, Table A.1
-CRANK_RATE_BOUNDS = (0.0, 20.0)  # rad/s, Table A.1
 LEG_Q = ["hip_r", "knee_r", "ankle_r", "hip_l", "knee_l", "ankle_l"]
 ARM_Q = ["wrist", "elbow", "shoulder"]
 

@@ -19,7 +19,7 @@ parent formulation needed a 1 mm band on the first mesh and 1024 s for 100 -> 20
 intervals without converging; the reduced one converged on 50 -> 100 -> 200 in 110 s
 (objective change 0.08 % from 100 to 200; bench/bench_problems.py, README).
 The inverse kinematics has a branch point at a straight knee (G ∝ 1/sin(knee)); the knee's
-lower bound (0.25 rad, Table A.1 raised, cyclist.JOINT_BOUNDS) keeps every point away from it.
+lower bound (0.25 rad, Table A.1 raised, limits.JOINT_BOUNDS) keeps every point away from it.
 """
 
 from __future__ import annotations

@@ -47,6 +47,7 @@ from worker.sim.ergometer import (
     build_stateless,
     default_hip_position,
 )
+from worker.sim.limits import CRANK_BOUNDS, CRANK_RATE_BOUNDS, JOINT_BOUNDS, JOINT_RATE_BOUNDS
 from worker.sim.multibody import Body, ModelBuilder, MultibodyModel
 from worker.sim.pose import solve_pose
 from worker.sim.reduced import reduce_model
@@ -68,7 +69,7 @@ FRAME_BOUNDS = {
     "z": ((-0.02, 0.001), (-0.1, 0.1)),
     "pitch": ((-0.03, 0.03), (-0.7, 0.7)),
     "front_wheel": ((0.0, 190.0), (0.0, 75.0)),
-    "crank": ((0.0, 55.0), (0.0, 20.0)),
+    "crank": (CRANK_BOUNDS, CRANK_RATE_BOUNDS),
 }
 SLIP_BOUNDS = (-1.0, 1.0)  # assumption: |ε| <= 1 is far past the force peak (B = 7.3)
 TRACK_P = ["k_z", "c_z", "c_rr", "tyre_mu", "cda", "passive_scale"]
@@ -107,7 +108,7 @@ def _bounds(names):
             (a, c), (va, vc) = FRAME_BOUNDS[n]
         else:
             j = n.split("_")[0]
-            (a, c), vc = cy.JOINT_BOUNDS[j], cy.JOINT_RATE_BOUNDS[j]
+            (a, c), vc = JOINT_BOUNDS[j], JOINT_RATE_BOUNDS[j]
             va = -vc
         lo.append(a)
         hi.append(c)

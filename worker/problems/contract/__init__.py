@@ -4,13 +4,15 @@ problems, sweeps) as pydantic models with units, defaults and bounds.
 CasADi-free, so the API, the worker, the CLI and the tests import the same definitions and
 refuse the same requests. Bounds live with the physics that needs them: the athlete's in
 worker/sim/anthropometry.py, the bicycle's and tyre's in worker/sim/bicycle.py and tyre.py,
-the solver's and problems' here.
+the solver's and problems' here, the model bounds a simulation may move (crank and joint
+rates, Table A.1) in bounds.py.
 """
 
 from worker.sim.anthropometry import AthleteBody, SegmentOverride, Strength
 from worker.sim.bicycle import Bicycle
 from worker.sim.tyre import TyreParams
 
+from .bounds import JointRateLimits, trial_beyond_bounds
 from .ipopt import IpoptNumericOptions
 from .jobs import (
     JOB_KINDS,
@@ -40,6 +42,7 @@ __all__ = [
     "ErgometerPredictiveSettings",
     "ErgometerTrackingSettings",
     "IpoptNumericOptions",
+    "JointRateLimits",
     "NlpDemoSettings",
     "SegmentOverride",
     "StandingStartSettings",
@@ -48,4 +51,5 @@ __all__ = [
     "SweepSettings",
     "TrialData",
     "TyreParams",
+    "trial_beyond_bounds",
 ]

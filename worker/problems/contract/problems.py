@@ -12,6 +12,7 @@ from worker.sim.anthropometry import AthleteBody
 from worker.sim.bicycle import Bicycle
 
 from .base import Contract
+from .bounds import CRANK_RATE_MAX, JOINT_RATE_MAX, JointRateLimits
 from .solver import LOOP_TOL, MAX_INTERVALS, SolverSettings
 
 BAUMGARTE_ALPHA = 50.0  # 1/s, constraint stabilisation (critically damped, ~0.02 s)
@@ -51,6 +52,9 @@ def _ordered(name: str, pair: tuple[float, float]) -> None:
 class _Simulation(Contract):
     athlete: AthleteBody = Field(default_factory=AthleteBody)
     bicycle: Bicycle = Field(default_factory=Bicycle)
+    # model bounds a result may ride (summary.bounds_active), Table A.1 by default
+    crank_rate_max: float = CRANK_RATE_MAX
+    joint_rate_max: JointRateLimits = JOINT_RATE_MAX
 
     def make_athlete(self) -> AthleteBody:
         return self.athlete
