@@ -53,12 +53,24 @@ print(json.dumps({"t_total": time.perf_counter() - t0, "first": first}))
 
 PARDISO = {"STARTLAB_LINEAR_SOLVER": "pardiso"}  # worker/ocp/pardiso.py, when MKL is installed
 NEW_ATHLETE = {"height_m": 1.82, "mass_kg": 92.0}  # +1.1 % height, +2.2 % mass
+EXTRA: dict = {}  # --settings: merged into every job of this checkout (not the old one's)
+
+
+def with_extra(settings: dict) -> dict:
+    """`settings` with EXTRA's keys; nested dicts (solver) merged one level deep."""
+    out = dict(settings)
+    for key, value in EXTRA.items():
+        both = isinstance(value, dict) and isinstance(out.get(key), dict)
+        out[key] = {**out[key], **value} if both else value
+    return out
 
 
 def job(
     checkout: Path, kind: str, settings: dict, cache: Path, store: Path | None, **env_extra: str
 ) -> dict:
     """Run one job in a fresh process; its timings and the stored result's headline."""
+    if checkout == ROOT:
+        settings = with_extra(settings)
     with tempfile.TemporaryDirectory() as out:
         env = {**os.environ, "STARTLAB_JIT_CACHE": str(cache), "PYTHONPATH": str(checkout)}
         env.update(env_extra)
@@ -244,8 +256,16 @@ def main() -> None:
     ap.add_argument("problem", choices=["predictive", "tracking", "standing", "sweep"])
     ap.add_argument("--old", help="an older StartLab checkout to time the same jobs in")
     ap.add_argument("--source", help="tracking: directory of the synthetic source result")
+    ap.add_argument(
+        "--settings",
+        default="{}",
+        help='JSON merged into this checkout\'s jobs, e.g. \'{"solver": {"refinement": "error"}}\'',
+    )
     args = ap.parse_args()
-    print(f"{time.strftime('%Y-%m-%d %H:%M')}  {os.cpu_count()} cores", flush=True)
+    EXTRA.update(json.loads(args.settings))
+    print(
+        f"{time.strftime('%Y-%m-%d %H:%M')}  {os.cpu_count()} cores  settings {EXTRA}", flush=True
+    )
     run = {"predictive": predictive, "tracking": tracking, "standing": standing, "sweep": sweep}
     run[args.problem](args)
 

@@ -40,6 +40,7 @@ from .guess import Guess
 from .ipopt import Cancelled, IpoptOptions, IterationInfo, ProgressCallback
 from .pardiso import linear_solver
 from .problem import OCP
+from .refine import doubled_mesh, refined_mesh
 from .result import Solution
 from .solve import solve
 
@@ -69,6 +70,9 @@ class RefinementSettings(Protocol):
     guard_iterations: int
     guard_mu_max: float
     second_start: bool
+    refinement: str  # "error": split intervals over defect_tol; "doubling": halve every one
+    defect_tol: float  # accepted largest relative local error per interval (error refinement)
+    max_intervals: int  # most intervals per phase a refined mesh may have
     n_meshes: int  # meshes of the sequence (1 when refine is off)
 
     def ipopt_extra_options(self) -> dict: ...  # further IPOPT options by name
@@ -104,9 +108,24 @@ class RefinementHooks:
         "fine-sampled path violation <= {path_tol}, IPOPT success"
     )
     converged_reason = "objective change and path violation within tolerance"
+    # the same with error refinement: one mesh whose own error is within tolerance
+    error_rule = (
+        "largest relative local error <= {defect_tol} on a tight-band mesh, fine-sampled path "
+        "violation <= {path_tol}, IPOPT success"
+    )
+    error_reason = "local error and path violation within tolerance"
 
     def __init__(self, ocp: OCP | None = None, guess: Guess | None = None) -> None:
         self.ocp, self.guess = ocp, guess
+
+    def rule_for(self, settings: RefinementSettings) -> str:
+        """The convergence rule of `settings`' refinement, in words with its tolerances."""
+        text = self.error_rule if settings.refinement == "error" else self.rule
+        return text.format(
+            objective_rtol=settings.objective_rtol,
+            path_tol=settings.path_tol,
+            defect_tol=settings.defect_tol,
+        )
 
     def stage(self, relax: bool) -> Stage:
         """The problem of the next mesh. `relax`: this is the first of several meshes, which
@@ -122,6 +141,11 @@ class RefinementHooks:
     def check(self, solution: Solution) -> MeshCheck:
         """Checks of the mesh just solved that enter the convergence rule."""
         return MeshCheck(solution.accuracy["max_path_violation"])
+
+    def interval_errors(self, solution: Solution) -> dict[str, np.ndarray] | None:
+        """Per phase and interval, an error of the problem's own in units of its tolerance
+        (> 1: split the interval), besides the local error (error refinement); None: none."""
+        return None
 
     def building(self, mesh_index: int, n_intervals: int) -> None:
         """Called before each mesh's NLP is built (a first build may compile C for a minute)."""
@@ -204,11 +228,13 @@ def solve_refined(
     prev: Solution | None = None
     prev_tight: Solution | None = None
     converged, reason = False, "max_meshes reached"
+    by_error = settings.refinement == "error"
+    next_mesh = None  # error refinement: the breakpoints the last solution asked for
     for k in range(n_meshes):
         t0 = time.perf_counter()
         stage = hooks.stage(relax=k == 0 and n_meshes > 1)
         t_model = time.perf_counter() - t0
-        mesh = hooks.mesh(settings.mesh * 2**k)
+        mesh = next_mesh if next_mesh is not None else hooks.mesh(settings.mesh * 2**k)
         n_int = {ph.name: _n_intervals(mesh, ph.name) for ph in stage.ocp.phases}
         hooks.building(k, sum(n_int.values()))
         start = hooks.start(k, stage.ocp, mesh, stage.guess if prev is None else prev.to_guess())
@@ -254,15 +280,22 @@ def solve_refined(
                 second.kill()
         records.append(rec)
         st = solution.stats
+        accurate = (
+            not stage.relaxed and solution.accuracy["max_defect"] <= settings.defect_tol
+            if by_error
+            else change is not None and change < settings.objective_rtol
+        )
         if (
-            change is not None
-            and change < settings.objective_rtol
+            accurate
             and check.path_error <= settings.path_tol
             and st["success"]
             and not check.flagged
         ):
-            converged, reason = True, hooks.converged_reason
+            converged = True
+            reason = hooks.error_reason if by_error else hooks.converged_reason
             break
+        if by_error:
+            next_mesh = _next_mesh(solution, settings, hooks)
         prev = solution
         if not stage.relaxed:
             prev_tight = solution
@@ -271,11 +304,25 @@ def solve_refined(
         "reason": reason,
         "meshes": records,
         "t_total": time.perf_counter() - t_start,
-        "rule": hooks.rule.format(
-            objective_rtol=settings.objective_rtol, path_tol=settings.path_tol
-        ),
+        "rule": hooks.rule_for(settings),
+        "refinement": settings.refinement,
     }
     return solution
+
+
+def _next_mesh(
+    solution: Solution, settings: RefinementSettings, hooks: RefinementHooks
+) -> dict[str, np.ndarray]:
+    """Error refinement's next mesh: the intervals over tolerance split (local error over
+    defect_tol, or what the problem adds), or every interval halved when none is (the mesh
+    failed another check: loop error, a relaxed band)."""
+    nodes = {name: ph.mesh for name, ph in solution.phases.items()}
+    acc = solution.accuracy["per_phase"]
+    over = {name: np.asarray(acc[name]["defect"]) / settings.defect_tol for name in nodes}
+    for name, extra in (hooks.interval_errors(solution) or {}).items():
+        over[name] = np.maximum(over[name], extra)
+    refined = refined_mesh(nodes, over, settings.max_intervals)
+    return refined if refined is not None else doubled_mesh(nodes, settings.max_intervals)
 
 
 class SecondStart:

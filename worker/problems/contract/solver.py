@@ -11,7 +11,10 @@ from .ipopt import IpoptNumericOptions
 
 LOOP_TOL = 5e-5  # m, ±0.05 mm pedal-pin loop-closure band (issue 4; thesis Fig. B.3: 0.6 mm)
 # Largest mesh a job may reach (per phase, after refinement): bounds the worker's memory and
-# time (issue 18 measures what this machine holds).
+# time. Measured (bench/bench_memory.py, 2026-12-18, 2 cores / 24 GiB): a solve on 1600
+# intervals peaks at 0.82 GB (ergometer predictive) and 2.7 GB (standing start, 1600 + 320),
+# 7 % and 22 % of the default per-job limit (JOB_MEMORY_LIMIT_MB: half the memory); building
+# it and 3 iterations take ~200 s, so time, not memory, is what this bound holds.
 MAX_INTERVALS = 1600
 
 
@@ -68,6 +71,19 @@ class SolverSettings(Contract):
         description="solve the first mesh a second time from a perturbed guess on the second "
         "core and refine the better answer; the result reports both (robustness)",
     )
+    refinement: Literal["error", "doubling"] = Field(
+        "doubling",
+        description="error: a mesh is accepted when its largest relative local error is <= "
+        "defect_tol, and the next mesh splits only the intervals over it; doubling: every "
+        "interval is halved until two meshes' objectives agree within objective_rtol",
+    )
+    defect_tol: float = Field(
+        1e-2,
+        gt=0,
+        le=1.0,
+        description="largest relative local error of an accepted mesh (error refinement): "
+        "h·max|x'−f|/(1+max|x|) per interval",
+    )
     warm_start_store: bool = Field(
         True,
         description="start each mesh from the nearest stored solution of the same problem "
@@ -87,6 +103,10 @@ class SolverSettings(Contract):
                 f"intervals; at most {MAX_INTERVALS} (lower mesh or max_meshes)"
             )
         return self
+
+    @property
+    def max_intervals(self) -> int:
+        return MAX_INTERVALS
 
     @property
     def n_meshes(self) -> int:
