@@ -63,7 +63,7 @@ def _reaper_loop() -> None:
     from redis.exceptions import ConnectionError as RedisConnectionError
     from sqlalchemy.exc import OperationalError
 
-    from worker.jobs.runner import reap_orphans, resend_if_queue_lost
+    from worker.jobs.runner import reap_orphans, resend_lost_messages
 
     try:
         _warm_up_compiled_code()
@@ -78,7 +78,7 @@ def _reaper_loop() -> None:
     while True:
         try:
             with celery_app.connection_for_write() as conn:
-                resend_if_queue_lost(settings, conn.default_channel.client, send)
+                resend_lost_messages(settings, conn.default_channel.client, send)
             reap_orphans(settings, send)
         except (OperationalError, RedisConnectionError) as exc:  # restarting: try next pass
             log.warning("orphan reaper pass skipped: %s", exc)

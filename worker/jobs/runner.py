@@ -7,12 +7,15 @@ heartbeat, whichever comes first.
 
 from __future__ import annotations
 
+import base64
+import json
 import logging
 import os
 import signal
 import threading
 import time
 from collections.abc import Callable
+from datetime import UTC, datetime, timedelta
 from functools import partial
 from typing import Any, TypeVar
 
@@ -287,32 +290,65 @@ def reap_orphans(settings: Settings, send: Callable[[int], object]) -> list[int]
     return requeued
 
 
-# Present in the broker while it holds the queue it had: a Redis that restarted without its
-# data (no persistence, or a new instance) has lost every queued job's message.
-QUEUE_MARKER = "startlab:{queue}:queue-intact"
+# kombu's Redis transport: a queue is a list (one more per message priority, named
+# queue + PRIORITY_SEP + n); a message delivered to a worker and not yet acknowledged waits in
+# the UNACKED hash as [payload, exchange, routing key] (acks_late: until the task ends).
+PRIORITY_SEP = "\x06\x16"
+UNACKED = "unacked"
+QUEUED_GRACE_S = 10.0  # a job this new may be between its commit and its send (the API's)
 
 
-def resend_if_queue_lost(settings: Settings, broker, send: Callable[[int], object]) -> list[int]:  # noqa: ANN001
-    """Re-send every queued job when the broker has lost its queue; returns their ids.
+def _job_id(payload: bytes | str) -> int | None:
+    """The job id a run_job message carries (its first argument), or None for another."""
+    try:
+        message = json.loads(payload)
+        args = json.loads(base64.b64decode(message["body"]))[0]
+        return int(args[0])
+    except (ValueError, KeyError, IndexError, TypeError):
+        return None
 
-    `broker` is the Redis client of the queue. The marker is set only once every queued job is
-    sent again (a database outage in between leaves it unset, so the next pass does it); a
-    message that did survive, or a second reaper's send, is a duplicate delivery, which a
-    claim turns into a no-op.
+
+def jobs_in_broker(broker, queue: str) -> set[int]:  # noqa: ANN001 - a redis client
+    """Ids of the jobs whose message the broker holds for `queue`: waiting, or delivered and
+    not acknowledged. The lists are read before the hash: a message moving from one to the
+    other meanwhile is seen in the second."""
+    keys = [queue, *broker.scan_iter(match=f"{queue}{PRIORITY_SEP}*")]
+    waiting = [m for key in keys for m in broker.lrange(key, 0, -1)]
+    ids = {_job_id(m) for m in waiting}
+    for entry in broker.hvals(UNACKED):
+        try:
+            payload, _exchange, routing_key = json.loads(entry)
+        except (ValueError, TypeError):
+            continue
+        if routing_key == queue:
+            ids.add(_job_id(json.dumps(payload)))
+    ids.discard(None)
+    return ids
+
+
+def resend_lost_messages(settings: Settings, broker, send: Callable[[int], object]) -> list[int]:  # noqa: ANN001
+    """Send again every queued job whose message the broker no longer holds (a Redis that
+    restarted without its data, an API that died between commit and send); returns their ids.
+
+    The database is read before the broker: a job that ends meanwhile looks queued and gets
+    a message its claim turns into a no-op; so does a message sent twice in a race.
     """
-    marker = QUEUE_MARKER.format(queue=settings.queue)
-    if broker.exists(marker):
-        return []
+    cutoff = datetime.now(UTC) - timedelta(seconds=QUEUED_GRACE_S)
     with session_scope(settings.effective_database_url) as db:
         queued = db.scalars(
-            select(Job.id).where(Job.status == JobStatus.queued, Job.kind != SWEEP)
+            select(Job.id).where(
+                Job.status == JobStatus.queued, Job.kind != SWEEP, Job.created_at < cutoff
+            )
         ).all()
-    for job_id in queued:
+    if not queued:
+        return []
+    held = jobs_in_broker(broker, settings.queue)
+    lost = [job_id for job_id in queued if job_id not in held]
+    for job_id in lost:
         send(job_id)
-    broker.set(marker, "1")
-    if queued:
-        log.warning("the broker lost its queue; re-sent %d queued jobs", len(queued))
-    return list(queued)
+    if lost:
+        log.warning("the broker held no message for queued jobs %s; sent them again", lost)
+    return lost
 
 
 __all__ = ["Busy", "Cancelled", "Job", "LeaseLost", "reap_orphans", "run_job"]
