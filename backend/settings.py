@@ -37,6 +37,14 @@ class Settings(BaseSettings):
     # every other request body (JSON, forms): a tracking job's inline trial of 60 s at 1 kHz
     # is ~7 MB of JSON
     body_max_bytes: int = Field(default=16 * 1024 * 1024, alias="BODY_MAX_BYTES", gt=0)
+    # An upload is parsed in a child process (backend/recordings/child.py), whose memory
+    # returns to the OS when it ends. The address space one parse may add to the parser's
+    # own (RLIMIT_AS), MB; 0: no limit. Measured: a 200 MB CSV takes ~0.9 GB, 512 MiB ~2.2 GB.
+    upload_parse_memory_mb: int = Field(default=4096, alias="UPLOAD_PARSE_MEMORY_MB", ge=0)
+    # wall-clock limit of one parse (a 512 MiB CSV parses in ~17 s on 2 busy cores)
+    upload_parse_time_limit_s: float = Field(default=300.0, alias="UPLOAD_PARSE_TIME_LIMIT_S", gt=0)
+    # parses at once per API process; more uploads wait for a slot (503 after a time limit)
+    upload_parse_concurrency: int = Field(default=2, alias="UPLOAD_PARSE_CONCURRENCY", ge=1, le=32)
     worker_concurrency: int = Field(default=1, alias="WORKER_CONCURRENCY", ge=1, le=64)
     # embedded | dev | production; derived when unset (see `mode`).
     env: Mode | None = Field(default=None, alias="STARTLAB_ENV")

@@ -5,7 +5,8 @@ files/streams/<team>/<recording>/<name>.parquet  parsed channels, device clock
 files/results/<team>/<job>/                   solver results (Parquet + JSON)
 files/derived/<team>/<name>-<key>.parquet     derived data, keyed by what it was made from
                                               (safe to delete: it is made again)
-files/tmp/                                    uploads in flight (removed on any outcome)
+files/tmp/                                    uploads in flight, and the Parquet streams
+                                              their parse staged (removed on any outcome)
 """
 
 from __future__ import annotations

@@ -139,6 +139,7 @@ def import_synthetic_trial(
 ) -> int:
     """Generate a synthetic trial and import each device file; returns files imported."""
     from backend.ingest.synth import write_synthetic_trial
+    from backend.recordings.parse import parse_here
     from backend.recordings.service import import_recording
     from backend.storage import spool_upload
 
@@ -157,6 +158,7 @@ def import_synthetic_trial(
                 device_kind=None,
                 files_dir=files_dir,
                 max_bytes=1 << 30,
+                parse=parse_here,  # StartLab's own small synthetic files: no child needed
             )
             count += 1
         return count

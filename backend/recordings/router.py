@@ -32,8 +32,12 @@ def _out(db: DB, rec: Recording) -> RecordingOut:
     status_code=status.HTTP_201_CREATED,
     responses={
         409: {"description": "the same file (sha256) was already uploaded"},
-        413: {"description": "file larger than UPLOAD_MAX_BYTES"},
+        413: {
+            "description": "file larger than UPLOAD_MAX_BYTES, or its parse needs more "
+            "memory than UPLOAD_PARSE_MEMORY_MB"
+        },
         422: {"description": "file not readable: names file, column/row, expectation"},
+        503: {"description": "every parse slot (UPLOAD_PARSE_CONCURRENCY) stayed busy"},
     },
 )
 def upload_recording(

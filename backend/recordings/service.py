@@ -1,7 +1,10 @@
 """Importing one upload: parse → validate → store raw + Parquet streams → rows, atomically.
 
-Either everything (raw file, every stream file, the rows) is stored or nothing is: any
-failure removes what was written and the transaction rolls back.
+The parse runs where the caller's Parser says: for an HTTP upload in a child process
+(backend/recordings/child.py), which writes the streams' Parquet files into a staging
+folder beside the spooled file; here they are moved under the recording's id. Either
+everything (raw file, every stream file, the rows) is stored or nothing is: any failure
+removes what was written and the transaction rolls back.
 """
 
 from __future__ import annotations
@@ -9,7 +12,6 @@ from __future__ import annotations
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 from fastapi import UploadFile
 from sqlalchemy import select
@@ -18,80 +20,25 @@ from sqlalchemy.orm import Session
 
 from backend.db.models import Recording, Stream, Trial, User
 from backend.http.errors import ApiProblem
-from backend.ingest import IngestError, ParsedRecording, read_recording
-from backend.ingest.parsed import TIME
+from backend.ingest import IngestError
+from backend.recordings.child import ChildParser, ParseLimits, ParseOverMemory, ParserBusy
+from backend.recordings.parse import ParsedUpload, Parser, json_safe, validation_report
 from backend.settings import Settings
 from backend.storage import (
     Spooled,
     TooLarge,
     raw_path,
     remove_all,
-    safe_name,
     spool_upload,
     stream_dir,
 )
+
+BUSY_RETRY_AFTER_S = 30
 
 
 @dataclass
 class Duplicate(Exception):
     existing: Recording
-
-
-def _merge_warnings(rec: ParsedRecording) -> list[str]:
-    """What a reader merged (parsed.merge_duplicate_times), in words for the upload's row."""
-    out = []
-    for s in rec.streams.values():
-        n = int(s.metadata.get("merged_duplicate_times") or 0)
-        if n:
-            records, were = ("records", "were") if n > 1 else ("record", "was")
-            out.append(
-                f"{s.name}: {n} {records} repeated an earlier timestamp and {were} merged into "
-                "it (later non-missing values kept; head units re-write a record at a lap or "
-                "a resume)"
-            )
-    return out
-
-
-def validation_report(rec: ParsedRecording) -> dict[str, Any]:
-    return {
-        "format": rec.format,
-        "device_kind": rec.device_kind,
-        "n_samples": rec.n_samples,
-        "streams": [
-            {
-                "name": s.name,
-                "kind": s.kind,
-                "n_samples": len(s.data),
-                "channels": s.channels,
-                "nominal_rate_hz": s.nominal_rate_hz,
-                "measured_rate_hz": s.measured_rate_hz,
-                # Tables such as a goniometer calibration have no time axis.
-                "duration_s": s.duration_s if TIME in s.data else None,
-            }
-            for s in rec.streams.values()
-        ],
-        "warnings": [*rec.metadata.get("warnings", []), *_merge_warnings(rec)],
-        # Header facts later steps need (reed angle, goniometer joint map, device ids ...).
-        "metadata": json_safe(rec.metadata),
-    }
-
-
-def json_safe(meta: dict[str, Any]) -> dict[str, Any]:
-    """JSON-ready copy of device metadata: scalars and scalar lists kept, nested dicts
-    recursed, anything else as its string."""
-    out: dict[str, Any] = {}
-    for key, value in (meta or {}).items():
-        if isinstance(value, str | int | float | bool) or value is None:
-            out[key] = value
-        elif isinstance(value, dict):
-            out[key] = json_safe(value)
-        elif isinstance(value, list | tuple) and all(
-            isinstance(v, str | int | float | bool) for v in value
-        ):
-            out[key] = list(value)
-        else:
-            out[key] = str(value)
-    return out
 
 
 def import_recording(
@@ -103,9 +50,12 @@ def import_recording(
     device_kind: str | None,
     files_dir: Path,
     max_bytes: int,
+    parse: Parser,
 ) -> Recording:
-    """Parse and store `upload` (consumed: moved or deleted). Raises IngestError/Duplicate."""
+    """Parse (with `parse`) and store `upload` (consumed: moved or deleted). Raises
+    IngestError, Duplicate, or what `parse` raises (ParseOverMemory, ParserBusy)."""
     spooled, sha256 = upload.path, upload.sha256
+    staging = spooled.with_name(spooled.name + ".streams")
     written: list[Path] = []
     try:
         existing = db.scalar(
@@ -113,41 +63,15 @@ def import_recording(
         )
         if existing is not None:
             raise Duplicate(existing)
-        parsed = read_recording(spooled, upload.filename, device_kind, max_bytes=max_bytes)
-        # raw files are stored once per content: a calibration file shared by the trials of a
-        # session is one file referenced by each trial's recording
-        raw = raw_path(files_dir, user.team_id, sha256)
-        if raw.exists():
-            spooled.unlink(missing_ok=True)
-        else:
-            raw.parent.mkdir(parents=True, exist_ok=True)
-            shutil.move(spooled, raw)
-            written.append(raw)
-        rec = Recording(
-            team_id=user.team_id,
-            trial_id=trial.id,
-            device_kind=parsed.device_kind,
-            original_filename=upload.filename,
-            sha256=sha256,
-            size_bytes=upload.size,
-            storage_path=str(raw.relative_to(files_dir)),
-            content_type=upload.content_type,
-            validation=validation_report(parsed),
-            uploaded_by=user.id,
-        )
-        db.add(rec)
-        db.flush()
+        staging.mkdir()
+        parsed = parse(spooled, upload.filename, device_kind, max_bytes, staging)
+        rec = _store_raw(db, user, trial, upload, parsed, files_dir, written)
         out_dir = stream_dir(files_dir, user.team_id, rec.id)
         out_dir.mkdir(parents=True, exist_ok=True)
         written.append(out_dir)
-        used: set[str] = set()
-        for s in parsed.streams.values():
-            stem = safe_name(s.name)
-            while stem in used:
-                stem += "_"
-            used.add(stem)
-            path = out_dir / f"{stem}.parquet"
-            s.data.to_parquet(path, index=False)
+        for s in parsed.streams:
+            path = out_dir / s.file
+            (staging / s.file).replace(path)  # same file system (files/): a rename
             db.add(
                 Stream(
                     team_id=user.team_id,
@@ -155,13 +79,9 @@ def import_recording(
                     trial_id=trial.id,
                     name=s.name,
                     kind=s.kind,
-                    rate_hz=s.measured_rate_hz or s.nominal_rate_hz,
-                    n_samples=len(s.data),
-                    columns={
-                        "channels": s.channels,
-                        "nominal_rate_hz": s.nominal_rate_hz,
-                        "metadata": json_safe(s.metadata),
-                    },
+                    rate_hz=s.rate_hz,
+                    n_samples=s.n_samples,
+                    columns=s.columns,
                     storage_path=str(path.relative_to(files_dir)),
                 )
             )
@@ -171,6 +91,45 @@ def import_recording(
         spooled.unlink(missing_ok=True)
         remove_all(reversed(written))
         raise
+    finally:
+        if staging.exists():  # emptied by the moves above, or what a failed parse left
+            remove_all([staging])
+
+
+def _store_raw(
+    db: Session,
+    user: User,
+    trial: Trial,
+    upload: Spooled,
+    parsed: ParsedUpload,
+    files_dir: Path,
+    written: list[Path],
+) -> Recording:
+    """The raw file under its content hash and the recording's row (flushed: it has an id).
+    A raw file is stored once per content: a calibration file shared by the trials of a
+    session is one file referenced by each trial's recording."""
+    raw = raw_path(files_dir, user.team_id, upload.sha256)
+    if raw.exists():
+        upload.path.unlink(missing_ok=True)
+    else:
+        raw.parent.mkdir(parents=True, exist_ok=True)
+        shutil.move(upload.path, raw)
+        written.append(raw)
+    rec = Recording(
+        team_id=user.team_id,
+        trial_id=trial.id,
+        device_kind=parsed.device_kind,
+        original_filename=upload.filename,
+        sha256=upload.sha256,
+        size_bytes=upload.size,
+        storage_path=str(raw.relative_to(files_dir)),
+        content_type=upload.content_type,
+        validation=parsed.validation,
+        uploaded_by=user.id,
+    )
+    db.add(rec)
+    db.flush()
+    return rec
 
 
 MULTIPART_OVERHEAD = 64 * 1024
@@ -205,8 +164,10 @@ def upload(
     settings: Settings,
 ) -> Recording:
     """One uploaded file of a request, spooled to disk in chunks, imported and flushed (the
-    caller commits). A problem+json error names the file and what to fix: 413 too large,
-    409 the same bytes already uploaded, 422 not readable (file, column, row, expected)."""
+    caller commits), its parse in a child process under UPLOAD_PARSE_* limits. A
+    problem+json error names the file and what to fix: 413 too large (to store, or to parse
+    within the memory limit), 409 the same bytes already uploaded, 422 not readable (file,
+    column, row, expected; also a parse past the time limit), 503 every parse slot busy."""
     filename = file.filename or "upload"
     limit = settings.upload_max_bytes
     if declared_bytes > limit + MULTIPART_OVERHEAD:
@@ -225,6 +186,7 @@ def upload(
             device_kind=device_kind,
             files_dir=settings.files_dir,
             max_bytes=limit,
+            parse=ChildParser(ParseLimits.from_settings(settings)),
         )
         db.flush()
         return rec
@@ -239,6 +201,12 @@ def upload(
     except IngestError as exc:
         info = {k: v for k, v in exc.to_dict().items() if k != "detail"}
         raise ApiProblem(422, "File not readable", str(exc), **info) from None
+    except ParseOverMemory as exc:
+        raise ApiProblem(413, "Upload too large to parse", str(exc), file=filename) from None
+    except ParserBusy as exc:
+        busy = ApiProblem(503, "Parser busy", str(exc), file=filename)
+        busy.headers = {"Retry-After": str(BUSY_RETRY_AFTER_S)}
+        raise busy from None
     except IntegrityError:  # a concurrent upload of the same bytes won the race
         db.rollback()
         if not raw_in_use(db, user.team_id, spooled.sha256):
@@ -246,4 +214,11 @@ def upload(
         raise ApiProblem(409, "Duplicate upload", f"{filename} was uploaded concurrently") from None
 
 
-__all__ = ["Duplicate", "IngestError", "import_recording", "upload", "validation_report"]
+__all__ = [
+    "Duplicate",
+    "IngestError",
+    "import_recording",
+    "json_safe",
+    "upload",
+    "validation_report",
+]
