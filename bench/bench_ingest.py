@@ -156,9 +156,10 @@ def main() -> None:
             off, drift, q, method = plain["clocks"][key]
             d = truth["devices"][dev]
             err_ms = (off - d["offset_s"]) * 1e3
+            shown = "not estimated" if drift is None else f"{drift * 1e6:+6.1f} ppm"
             print(
                 f"  {key:16s} {method:28s} offset err {err_ms:+7.3f} ms "
-                f"(1 sample = {1e3 / d['rate_hz']:.2f} ms) drift {drift * 1e6:+6.1f} ppm "
+                f"(1 sample = {1e3 / d['rate_hz']:.2f} ms) drift {shown} "
                 f"(true {d['drift'] * 1e6:+.1f}) quality {q if q is None else round(q, 3)}"
             )
 

@@ -222,8 +222,8 @@ def test_coach_story_over_http(server, tmp_path):
     assert rows["R. Ankle"]["R"] > 0.8, rows["R. Ankle"]
     # cadence is not tracked itself: the tracked angle's rate against the gyro's
     assert rows["Cadence"]["R"] > 0.8, rows["Cadence"]
-    for label in ("R. Hip", "R. Knee"):  # rad: at the same crank angle, the same leg pose
-        assert rows[label]["rms"] < 0.1, (label, rows[label])
+    for label in ("R. Hip", "R. Knee"):  # at the same crank angle, the same leg pose
+        assert rows[label]["unit"] == "deg" and rows[label]["rms"] < 5.7, (label, rows[label])
     # over the whole fitted window (1 s of a rising cadence: > 5 rad of crank angle)
     assert rows["Crank Torque"]["angle_to_rad"] - rows["Crank Torque"]["angle_from_rad"] > 5.0
 

@@ -57,7 +57,8 @@ def test_sync_recovers_known_clock_offsets_within_one_sample(client, coach, synt
     tri = client.get(f"/api/streams/{torque['id']}/data?clock=trial", headers=coach.headers)
     t_dev = pd.read_csv(io.StringIO(dev.text))["time_s"].to_numpy()
     t_tri = pd.read_csv(io.StringIO(tri.text))["time_s"].to_numpy()
-    expected = torque["clock_offset_s"] + (1 + torque["clock_drift"]) * t_dev
+    assert torque["clock_drift"] is None  # a 12-s trial shows no drift: none is applied
+    expected = torque["clock_offset_s"] + t_dev
     assert abs(t_tri - expected).max() < 1e-9
 
 

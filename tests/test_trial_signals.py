@@ -96,7 +96,7 @@ def test_a_fit_of_the_trial_is_compared_at_equal_crank_angle(signals):
     for signal in ("crank_torque", "right_knee", "right_hip", "right_elbow"):
         assert r[signal]["R"] > 0.97, (signal, r[signal])
     assert r["right_elbow"]["label"] == "Elbow"
-    assert r["right_knee"]["rms"] < np.radians(2.0)
+    assert r["right_knee"]["rms"] < 2.0 and r["right_knee"]["unit"] == "deg"
     turned = np.interp(4.0, true["time_s"], true["crank_angle_rad"])
     assert r["crank_torque"]["angle_from_rad"] == pytest.approx(turned, abs=0.05)
     shifted = {row["signal"]: row["R"] for row in compare(measured, fit)["table"]}
@@ -168,3 +168,48 @@ def test_the_neutral_pose_capture_is_known_by_its_header_not_its_name(client, co
     t = measured["t"].to_numpy()[moving]
     e = measured["right_knee"].to_numpy()[moving] - _at(true, "right_knee_rad", t)
     assert np.degrees(np.sqrt(np.nanmean(e**2))) < 1.0
+
+
+def test_comparison_rows_carry_their_unit_and_say_what_was_tracked(signals):
+    """Issue 17: the table's `rms` had no unit (radians for angles, rad/s for cadence) and a
+    fit's table listed the left leg, which the fit does not track (Sec. 4.2.2), like the
+    tracked right leg. A simulation offset from the trial by known amounts in the units a
+    coach reads comes back as those amounts, with the unit; a fit of the trial marks what it
+    tracked."""
+    measured, true, _ = signals
+    window = true[(true["time_s"] >= 4.0) & (true["time_s"] < 6.0)]
+    fit = pd.DataFrame(
+        {
+            "t": window["time_s"] - 4.0,
+            "crank": window["crank_angle_rad"],
+            "crank_dot": window["cadence_rad_s"] + 6.0 * 2 * np.pi / 60,  # + 6 rpm
+            "crank_torque": window["left_torque_Nm"] + window["right_torque_Nm"] + 10.0,
+            "thigh_angle_r": window["right_hip_rad"],
+            "joint_angle_knee_r": window["right_knee_rad"] + np.radians(3.0),  # + 3 deg
+            "joint_angle_knee_l": window["left_knee_rad"],
+        }
+    )
+    rows = {r["signal"]: r for r in compare(measured, fit, same_crank_angle=True)["table"]}
+    units = {s: r["unit"] for s, r in rows.items()}
+    assert units == {
+        "cadence": "rpm",
+        "crank_torque": "N·m",
+        "right_hip": "deg",
+        "right_knee": "deg",
+        "left_knee": "deg",
+    }
+    assert rows["right_knee"]["rms"] == pytest.approx(3.0, abs=0.6)  # + measurement error
+    assert rows["crank_torque"]["rms"] == pytest.approx(10.0, abs=2.0)  # the 4iiii's 1 N m
+    assert rows["cadence"]["rms"] == pytest.approx(6.0, abs=1.5)  # the gyro-based cadence
+    assert rows["right_knee"]["unit_si"] == "rad"
+    assert rows["right_knee"]["rms_si"] == pytest.approx(np.radians(rows["right_knee"]["rms"]))
+    tracked = {s: r["tracked"] for s, r in rows.items()}
+    assert tracked == {
+        "cadence": False,  # the crank angle is tracked, not its rate
+        "crank_torque": True,
+        "right_hip": True,
+        "right_knee": True,
+        "left_knee": False,  # Sec. 4.2.2: the left leg is not in the objective
+    }
+    # a simulated start tracks nothing: the rows do not claim either way
+    assert {r["tracked"] for r in compare(measured, fit)["table"]} == {None}

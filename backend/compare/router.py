@@ -26,9 +26,10 @@ def trial_signals(
     format: Annotated[Literal["csv", "parquet"], Query()] = "csv",
 ) -> Response:
     """Measured signals on the trial clock after sync (SI): crank angle and cadence
-    (reed-corrected IMU, or an ergometer's angle channel), crank torque and power (or per
-    side, from pedal forces), the ergometer's own power, calibrated joint angles (or both
-    legs' from markers), frame velocity. A signal that is not measured is left out."""
+    (reed-corrected IMU, an SRM's 5-deg events, or an ergometer's angle channel), crank
+    torque and power (the SRM's total, or per side from a power meter or pedal forces), the
+    ergometer's own power, calibrated joint angles (or both legs' from markers), frame
+    velocity. A signal that is not measured is left out."""
     trial = get_owned(db, Trial, trial_id, user)
     try:
         frame = measured_signals(db, trial, settings.files_dir)
@@ -43,7 +44,9 @@ def comparison(
     job_id: int, trial_id: int, user: CurrentUser, db: DB, settings: AppSettings
 ) -> dict[str, Any]:
     """Simulation vs a synchronised trial on total crank angle: R per signal (eq. 4.1) in the
-    layout of thesis Tables 4.1/4.2/5.1, 5-degree bin means (Fig. 4.11), L/R asymmetry."""
+    layout of thesis Tables 4.1/4.2/5.1 with the RMS difference in the row's `unit` (deg,
+    rpm, N·m, W, km/h; `rms_si` in SI) and, for a fit of this trial, whether it tracked the
+    signal (`tracked`), 5-degree bin means (Fig. 4.11), L/R asymmetry."""
     trial = get_owned(db, Trial, trial_id, user)
     _, folder = result_folder(db, job_id, user, settings)
     simulated = trajectory_frame(folder, None)

@@ -3,12 +3,15 @@ simulation on total crank angle (thesis Sec. 4.1: R of eq. 4.1 versus total cran
 
 Measured (all from stored streams + their clock maps, raw data untouched):
 * crank angle and cadence: crank-IMU gyro integrated, drift-corrected at the reed events
-  (Sec. 5.1.1); the reed angle comes from the reed file's header. In a lab trial without a
-  crank IMU: the ergometer's crank angle channel (Spike2; `ergometer.crank_from_angle_channel`)
-  on a uniform grid at the ergometer's update interval;
+  (Sec. 5.1.1); the reed angle comes from the reed file's header. Without them: an SRM
+  ergometer's crank-angle events every 5 deg (Sec. 4.1; `ergometer.crank_kinematics`: the
+  angle exact at each event, the cadence 5 deg / interval), at its torque's samples; or
+  the ergometer's crank angle channel (Spike2; `ergometer.crank_from_angle_channel`) on a
+  uniform grid at the ergometer's update interval;
 * crank torque (left + right) and power = torque x cadence (Sec. 5.1.1), from a crank power
-  meter, or per side from an ergometer's tangential pedal forces x crank length
-  (`ergometer.pedal_torques`); the total only where both sides are measured;
+  meter, or the SRM's total torque of both legs (Sec. 4.1), or per side from an
+  ergometer's tangential pedal forces x crank length (`ergometer.pedal_torques`); the
+  total only where both sides are measured;
 * ergometer_power: the ergometer's own power channel (Spike2 PWR), as recorded;
 * joint angles: goniometer volts through the jig calibration and neutral-pose offsets, or
   (joints no goniometer gives) the sagittal angles of Sec. 4.1 from a synchronised marker
@@ -44,6 +47,7 @@ from backend.ingest.crank_angle import crank_angle_from_gyro
 from backend.ingest.ergometer import (
     DEFAULT_CRANK_LENGTH_M,
     crank_from_angle_channel,
+    crank_kinematics,
     pedal_torques,
 )
 from backend.ingest.frame_motion import frame_motion
@@ -53,6 +57,7 @@ from backend.ingest.parsed import TIME, ParsedRecording
 from backend.ingest.parsed import ParsedStream as DataStream
 from backend.storage import derived_frame
 from backend.sync.service import SyncError
+from worker.sim.units import DEG, KMH, RPM
 
 
 def is_neutral_capture(rec: Recording) -> bool:
@@ -109,7 +114,8 @@ class _Trial:
         )
 
 
-MEASURE_VERSION = 2  # bump when _measure changes: cached signals are made again
+MEASURE_VERSION = 3  # bump when _measure changes: cached signals are made again
+SRM_RATE_HZ = 200.0  # the SRM ergometer's torque rate (Sec. 4.1): its signals' grid
 
 
 def measured_signals(
@@ -140,11 +146,14 @@ def _measure(tr: _Trial, gyro_axis: str) -> pd.DataFrame:
     not_measured: dict[str, str] = {}
     out = _imu_crank(tr, gyro_axis)
     if out is None:
+        out = _srm_crank(tr)
+    if out is None:
         out = _ergometer_crank(tr)
     if out is None:
         raise SyncError(
             "the trial needs a crank IMU gyroscope and reed-switch events (Sec. 5.1.1), or an "
-            "ergometer crank angle, to measure the crank angle"
+            "ergometer crank angle (SRM 5-deg events, Sec. 4.1, or an angle channel), to "
+            "measure the crank angle"
         )
     if (torque := tr.find("torque", "right_torque_Nm")) is not None:
         f = tr.frame(torque[0])
@@ -155,6 +164,15 @@ def _measure(tr: _Trial, gyro_axis: str) -> pd.DataFrame:
                 out[f"{side}_torque"] = np.interp(out["t"], tt, f[col], left=np.nan, right=np.nan)
         out["crank_torque"] = out.get("left_torque", 0.0) + out["right_torque"]
         out["power"] = out["crank_torque"] * out["cadence"]
+    elif (srm := _srm_torque(tr)) is not None:
+        f = tr.frame(srm[0])
+        tt = tr.trial_time(srm[0], f[TIME].to_numpy())
+        out["crank_torque"] = np.interp(
+            out["t"], tt, f["crank_torque_Nm"], left=np.nan, right=np.nan
+        )
+        out["power"] = out["crank_torque"] * out["cadence"]
+        why = "the SRM ergometer measures the total torque of both legs (Sec. 4.1)"
+        not_measured.update(left_torque=why, right_torque=why)
     elif (forces := tr.find("tangential_force")) is not None:
         not_measured.update(_pedal_torques(tr, forces, out))
     if (pwr := tr.find("power", "power_W")) is not None and pwr[1].device_kind == "ergometer":
@@ -227,6 +245,39 @@ def _imu_crank(tr: _Trial, gyro_axis: str) -> pd.DataFrame | None:
     reed_angle = float(reed[1].validation.get("metadata", {}).get("reed_angle_rad", 0.0))
     ca = crank_angle_from_gyro(t, g[f"gyro_{gyro_axis}_rad_s"].to_numpy(), reed_t, reed_angle)
     return pd.DataFrame({"t": ca.t, "crank_angle": ca.angle_rad, "cadence": ca.cadence_rad_s})
+
+
+def _srm_torque(tr: _Trial) -> tuple[Stream, Recording] | None:
+    """An SRM-style ergometer's total crank torque stream (ergometer_torque/1), if any."""
+    found = tr.find("torque", "crank_torque_Nm")
+    return found if found is not None and found[1].device_kind == "ergometer" else None
+
+
+def _srm_crank(tr: _Trial) -> pd.DataFrame | None:
+    """Crank angle and cadence from an SRM ergometer's crank-angle events every 5 deg
+    (Sec. 4.1), at the samples of its torque (200 Hz) or, without a torque file, on a
+    200 Hz grid; NaN after the last event (no angle measured there). Before the first event
+    the crank has turned less than 5 deg: it is taken as still at the first event's angle
+    (`ergometer.crank_kinematics`). None without events."""
+    found = tr.find("crank_events", "crank_angle_rad")
+    if found is None:
+        return None
+    ev = tr.frame(found[0])
+    te = tr.trial_time(found[0], ev[TIME].to_numpy())
+    srm = _srm_torque(tr)
+    if srm is not None:
+        t = tr.trial_time(srm[0], tr.frame(srm[0])[TIME].to_numpy())
+    else:
+        t = np.arange(te[0], te[-1], 1.0 / SRM_RATE_HZ)
+    angle, cadence = crank_kinematics(te, ev["crank_angle_rad"].to_numpy(), t)
+    after = t > te[-1]
+    return pd.DataFrame(
+        {
+            "t": t,
+            "crank_angle": np.where(after, np.nan, angle),
+            "cadence": np.where(after, np.nan, cadence),
+        }
+    )
 
 
 def _ergometer_crank(tr: _Trial) -> pd.DataFrame | None:
@@ -332,19 +383,44 @@ LABELS = {
 }
 
 
+# The unit a coach reads each compared signal in (as the result's bounds: deg, rpm, N·m, W,
+# km/h), its SI unit and the SI value of one such unit: a row's `rms` is in the first.
+ANGLE_UNIT = ("deg", "rad", DEG)
+UNITS = {
+    "frame_velocity": ("km/h", "m/s", KMH),
+    "cadence": ("rpm", "rad/s", RPM),
+    "crank_torque": ("N·m", "N·m", 1.0),
+    "power": ("W", "W", 1.0),
+}
+
+
 def _finite(values: Iterable[float]) -> list[float | None]:
     return [None if not np.isfinite(v) else float(v) for v in values]
+
+
+def _row(signal: str, stats: dict[str, Any], same_crank_angle: bool) -> dict[str, Any]:
+    """A table row: R and the RMS difference in the unit a coach reads (``rms``, ``unit``;
+    ``rms_si``, ``unit_si`` in SI), and whether a fit of the trial tracked the signal
+    (``tracked``; None for a simulated start, which tracks nothing)."""
+    unit, unit_si, per_unit = UNITS.get(signal, ANGLE_UNIT)
+    row = {"signal": signal, "label": LABELS[signal], **stats, "unit": unit, "unit_si": unit_si}
+    if "rms" in stats:
+        row.update(rms=stats["rms"] / per_unit, rms_si=stats["rms"])
+    row["tracked"] = signal in TRACKED_SIGNALS if same_crank_angle else None
+    return row
 
 
 def compare(
     measured: pd.DataFrame, simulated: pd.DataFrame, same_crank_angle: bool = False
 ) -> dict[str, Any]:
     """R (eq. 4.1) per signal on total crank angle, 5-degree bin curves (Fig. 4.11) and the
-    measured left/right asymmetry (Sec. 5.1.2).
+    measured left/right asymmetry (Sec. 5.1.2). Each row's RMS difference is in the unit a
+    coach reads, named in the row (`_row`).
 
     same_crank_angle: the simulation's crank angle is the trial's own (a fit of this trial,
-    which starts wherever its data window starts): compare at equal crank angle. Otherwise
-    (a simulated start) both are compared on the angle travelled from their first angle."""
+    which starts wherever its data window starts): compare at equal crank angle, and mark
+    the signals the fit tracked (Sec. 4.2.2: the right leg, not the left). Otherwise (a
+    simulated start) both are compared on the angle travelled from their first angle."""
     rows, curves, cycles = [], {}, {}
     sim_t, sim_angle = simulated["t"].to_numpy(), simulated["crank"].to_numpy()
     m_t, m_angle = measured["t"].to_numpy(), measured["crank_angle"].to_numpy()
@@ -368,9 +444,9 @@ def compare(
                 (sim_t, simulated[col].to_numpy(), sim_t, sim_angle),
             )
         except (ValueError, IndexError) as exc:
-            rows.append({"signal": signal, "label": LABELS[signal], "R": None, "note": str(exc)})
+            rows.append(_row(signal, {"R": None, "note": str(exc)}, same_crank_angle))
             continue
-        rows.append({"signal": signal, "label": LABELS[signal], **stats})
+        rows.append(_row(signal, stats, same_crank_angle))
         bins = {}
         series = {
             "measured": (m_t, measured[signal].to_numpy(), m_angle),
@@ -423,6 +499,17 @@ def compare(
 # thigh from the downward vertical (Sec. 4.1; goniometer and marker angles alike), not the
 # Table 3.2 hip flexion of the free-hip model (thigh vs a trunk leaning ~50° forward).
 TRACKING_HIP_REFERENCE = "vertical"
+# The tracking problem's trial signal -> the measured signal it takes (`tracking_data`): the
+# right leg only, as Sec. 4.2.2 ("left leg joint angles were ignored in the objective")
+TRACKING_COLUMNS = {
+    "crank": "crank_angle",
+    "crank_torque": "crank_torque",
+    "hip": "right_hip",
+    "knee": "right_knee",
+    "ankle": "right_ankle",
+}
+# the compared signals a fit tracks (the crank angle is the comparison's axis, not a row)
+TRACKED_SIGNALS = tuple(c for c in TRACKING_COLUMNS.values() if c != "crank_angle")
 
 
 def tracking_data(
@@ -437,7 +524,7 @@ def tracking_data(
     the first instant all are measured), resampled at `rate_hz`, for `duration_s` (default:
     to the end of the shortest record). The crank angle stays total crank angle on the
     trial's scale (not re-zeroed), so a fit can be compared with the trial at equal angle."""
-    need = ["crank_torque", "right_hip", "right_knee", "right_ankle"]
+    need = list(TRACKED_SIGNALS)
     missing = [c for c in need if c not in measured]
     if missing:
         why = measured.attrs.get("not_measured", {})
@@ -460,14 +547,7 @@ def tracking_data(
     if t1 - t0 < 0.2:
         raise SyncError("less than 0.2 s of synchronised crank, torque and joint-angle data")
     grid = np.arange(t0, t1, 1.0 / rate_hz)
-    cols = {
-        "crank": "crank_angle",
-        "crank_torque": "crank_torque",
-        "hip": "right_hip",
-        "knee": "right_knee",
-        "ankle": "right_ankle",
-    }
     out = {"t": (grid - t0).tolist()}
-    for key, col in cols.items():
+    for key, col in TRACKING_COLUMNS.items():
         out[key] = np.interp(grid, t[ok], measured[col].to_numpy()[ok]).tolist()
     return out

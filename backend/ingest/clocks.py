@@ -22,26 +22,36 @@ from backend.ingest.parsed import ParsedStream
 
 @dataclass(frozen=True)
 class ClockMap:
-    """Device -> trial clock. ``quality`` is the correlation peak (or method-specific, 0..1)."""
+    """Device -> trial clock. ``quality`` is the correlation peak (or method-specific, 0..1).
+
+    ``drift`` None: not estimated (the record is too short to show one, or the method gives
+    an offset only; ``details["drift_reason"]`` says which); the map then applies none."""
 
     offset_s: float
-    drift: float = 0.0
+    drift: float | None = 0.0
     quality: float | None = None
     method: str = "identity"
     manual: bool = False
     details: dict = field(default_factory=dict)
 
+    @property
+    def rate(self) -> float:
+        """Trial seconds per device second (1 + drift; 1 when the drift is not estimated)."""
+        return 1.0 + (self.drift or 0.0)
+
     def to_trial(self, t_device: np.ndarray | float) -> np.ndarray | float:
-        return self.offset_s + (1.0 + self.drift) * np.asarray(t_device)
+        return self.offset_s + self.rate * np.asarray(t_device)
 
     def to_device(self, t_trial: np.ndarray | float) -> np.ndarray | float:
-        return (np.asarray(t_trial) - self.offset_s) / (1.0 + self.drift)
+        return (np.asarray(t_trial) - self.offset_s) / self.rate
 
     def then(self, outer: ClockMap) -> ClockMap:
-        """Compose: this map into an intermediate clock, then ``outer`` into the trial clock."""
+        """Compose: this map into an intermediate clock, then ``outer`` into the trial clock.
+        The drift is not estimated only when neither map estimated one."""
+        drift = None if self.drift is None and outer.drift is None else outer.rate * self.rate - 1
         return ClockMap(
-            outer.offset_s + (1 + outer.drift) * self.offset_s,
-            (1 + outer.drift) * (1 + self.drift) - 1,
+            outer.offset_s + outer.rate * self.offset_s,
+            drift,
             min(q for q in (self.quality, outer.quality) if q is not None)
             if self.quality is not None or outer.quality is not None
             else None,
@@ -101,12 +111,19 @@ def accel_magnitude(
 
     ``drop_saturated``: leave out samples with an axis pinned at a standard full-scale
     range (``readers.imu.axis_quality``): a clipped sample is not a measurement of |a|."""
+    t, a = accel_axes(stream, drop_saturated)
+    return t, np.sqrt((a * a).sum(axis=1))
+
+
+def accel_axes(stream: ParsedStream, drop_saturated: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """(t, (n, 3) accel_x/y/z_m_s2) of a stream; ``drop_saturated``: without the samples
+    that have an axis pinned at a standard full-scale range (not a measurement)."""
     cols = [f"accel_{a}_m_s2" for a in "xyz"]
     missing = [c for c in cols if c not in stream.data.columns]
     if missing:
         raise ValueError(f"stream '{stream.name}' has no accelerometer columns {missing}")
     a = stream.data[cols].to_numpy()
-    t, mag = stream.time, np.sqrt((a * a).sum(axis=1))
+    t = stream.time
     if drop_saturated:
         from backend.ingest.readers.imu import axis_quality
 
@@ -116,8 +133,8 @@ def accel_magnitude(
             if fs is not None:
                 bad |= np.abs(a[:, j]) >= fs * (1 - 1e-3)
         if bad.any() and (~bad).sum() >= 2:
-            t, mag = t[~bad], mag[~bad]
-    return t, mag
+            t, a = t[~bad], a[~bad]
+    return t, a
 
 
 # sync_by_signal refuses a peak correlation below MIN_QUALITY, or one whose Fisher z x
@@ -139,6 +156,61 @@ MIN_MOCAP_QUALITY = 0.9  # mean resultant length of marker angle - crank angle
 MIN_REVOLUTION_CONTRAST = 1.5
 CRANK_RADIUS_RANGE_M = (0.12, 0.22)  # pedal marker path radius accepted by pedal_marker
 STATIONARY_RMS_M_S2 = 0.1  # |a| varying less than this (above the high-pass): no motion
+
+
+# Clock drift is fitted to offsets measured in windows along a record (`drift_from_windows`):
+# at least DRIFT_MIN_WINDOWS of them, and only kept when their line pins the drift to within
+# MAX_DRIFT_SE (crystal clocks drift by 10-100 ppm; 40 ppm is 0.4 ms over a 10-s sprint, far
+# below a sample, so a sprint shows none: its drift is reported as not estimated, never 0).
+DRIFT_MIN_WINDOWS = 3
+MAX_DRIFT_SE = 10e-6
+
+
+@dataclass(frozen=True)
+class DriftFit:
+    """A line through windowed offsets, ``offset = intercept_s + drift * t_device``; drift
+    None when not estimated (``details["drift_reason"]`` says why)."""
+
+    drift: float | None
+    intercept_s: float | None
+    details: dict
+
+
+def drift_from_windows(
+    centres_s: np.ndarray, offsets_s: np.ndarray, *, window_s: float, span_s: float
+) -> DriftFit:
+    """Clock drift = slope of the offsets found in windows of the record against the
+    windows' centres (device clock), least squares, with its standard error.
+
+    Not estimated (drift None, with the reason) when fewer than DRIFT_MIN_WINDOWS windows
+    fit in the record, or when the standard error exceeds MAX_DRIFT_SE."""
+    c, o = np.asarray(centres_s, float), np.asarray(offsets_s, float)
+    need = f"at least {DRIFT_MIN_WINDOWS} windows of {window_s:g} s"
+    if len(c) < DRIFT_MIN_WINDOWS:
+        reason = (
+            f"not estimated: the record spans {span_s:.1f} s, and a drift is fitted to the "
+            f"offsets of {need} ({DRIFT_MIN_WINDOWS * window_s:g} s of record); over "
+            f"{span_s:.1f} s a 40 ppm drift moves the clocks by {40e-3 * span_s:.2f} ms"
+        )
+        return DriftFit(None, None, {"drift_reason": reason})
+    A = np.column_stack([np.ones_like(c), c])
+    coef, *_ = np.linalg.lstsq(A, o, rcond=None)
+    resid = o - A @ coef
+    s2 = float(resid @ resid) / max(len(c) - 2, 1)
+    se = math.sqrt(s2 / max(float(((c - c.mean()) ** 2).sum()), 1e-12))
+    details = {
+        "window_offsets_s": o.tolist(),
+        "window_centres_s": c.tolist(),
+        "drift_se": se,
+        "drift_significant": bool(abs(coef[1]) > 3 * se),
+    }
+    if se > MAX_DRIFT_SE:
+        details["drift_reason"] = (
+            f"not estimated: the offsets of {len(c)} windows over {span_s:.1f} s pin the drift "
+            f"only to +/-{se * 1e6:.0f} ppm (at most {MAX_DRIFT_SE * 1e6:g} ppm needed)"
+        )
+        return DriftFit(None, None, details)
+    return DriftFit(float(coef[1]), float(coef[0]), details)
 
 
 class NotSynchronisable(ValueError):
@@ -333,43 +405,32 @@ def sync_by_signal(
             f"{min_significance:g} with {n_eff:.0f} independent samples (the records are "
             "too short, or share only a rhythm that repeats every crank revolution)"
         )
-    drift = 0.0
-    dur = t[-1] - t[0]
-    if fit_drift and dur >= 3 * window_s:
-        centres, offs, quals = [], [], []
-        nw = int(window_s * fs)
-        half = int(0.05 * fs) + 2
-        for w in range(int(dur // window_s)):
-            i0, i1 = w * nw, min((w + 1) * nw, len(g_oth))
-            try:
-                kw, qq = _local_lag(g_ref, g_oth, int(round(k_fine)), half, i0, i1)
-            except ValueError:
-                continue
-            if i1 - i0 < nw // 2:
-                continue
-            centres.append(g0_oth + 0.5 * (i0 + i1) / fs)
-            offs.append(base + kw / fs)
-            quals.append(qq)
-        if len(centres) >= 3:
-            c, o = np.array(centres), np.array(offs)
-            A = np.column_stack([np.ones_like(c), c])
-            coef, *_ = np.linalg.lstsq(A, o, rcond=None)
-            resid = o - A @ coef
-            s2 = float(resid @ resid) / max(len(c) - 2, 1)
-            se = math.sqrt(s2 / max(((c - c.mean()) ** 2).sum(), 1e-12))
-            slope = float(coef[1])
-            significant = abs(slope) * dur > 0.5 / min(r_ref, r_oth) and abs(slope) > 3 * se
-            details.update(
-                window_offsets_s=o.tolist(),
-                window_centres_s=c.tolist(),
-                window_quality=quals,
-                drift_se=se,
-                drift_significant=bool(significant),
-            )
-            if significant:
-                # t_ref = o0 + slope*t ; written as offset + (1 + drift) * t
-                offset, drift = float(coef[0]), slope
-    return ClockMap(float(offset), float(drift), q, method, False, details)
+    dur = float(t[-1] - t[0])
+    if not fit_drift:
+        details["drift_reason"] = "not estimated: drift fitting was switched off"
+        return ClockMap(float(offset), None, q, method, False, details)
+    centres, offs, quals = [], [], []
+    nw = int(window_s * fs)
+    half = int(0.05 * fs) + 2
+    for w in range(int(dur // window_s)):
+        i0, i1 = w * nw, min((w + 1) * nw, len(g_oth))
+        try:
+            kw, qq = _local_lag(g_ref, g_oth, int(round(k_fine)), half, i0, i1)
+        except ValueError:
+            continue
+        if i1 - i0 < nw // 2:
+            continue
+        centres.append(g0_oth + 0.5 * (i0 + i1) / fs)
+        offs.append(base + kw / fs)
+        quals.append(qq)
+    fit = drift_from_windows(centres, offs, window_s=window_s, span_s=dur)
+    details.update(fit.details)
+    if quals:
+        details["window_quality"] = quals
+    if fit.drift is None:
+        return ClockMap(float(offset), None, q, method, False, details)
+    # t_ref = o0 + slope*t ; written as offset + (1 + drift) * t
+    return ClockMap(fit.intercept_s, fit.drift, q, method, False, details)
 
 
 def sync_by_accel(ref: ParsedStream, other: ParsedStream, **kw) -> ClockMap:
@@ -456,8 +517,13 @@ def sync_gates_to_onset(
     (the thesis did this by eye, Sec. 5.1.1). ``t_trial``/``omega``: a crank angular
     velocity already on the trial clock (crank IMU gyro or ergometer cadence)."""
     onset = motion_onset(t_trial, omega)
+    why = "not estimated: the timing system is timed by one instant, the gate release"
     return ClockMap(
-        onset - gate_release_device_s, 0.0, None, "gate_onset", details={"onset_trial_s": onset}
+        onset - gate_release_device_s,
+        None,
+        None,
+        "gate_onset",
+        details={"onset_trial_s": onset, "drift_reason": why},
     )
 
 
@@ -709,26 +775,20 @@ def _mocap_lag(
     phase = np.exp(-1j * np.angle(m)) if rot is None else rot
     resid = np.angle(z * np.exp(-1j * np.interp(mt + tau, crank_t, th_crank)) * phase)
     details["residual_rms_rad"] = float(np.sqrt(np.mean(resid**2)))
-    drift = 0.0
-    dur = mt[-1] - mt[0]
-    if dur >= 3 * window_s:  # drift: re-fit the offset per window, regress on mocap time
-        edges = np.searchsorted(mt, mt[0] + window_s * np.arange(int(dur // window_s) + 1))
-        c = np.array(
-            [0.5 * (mt[i0] + mt[i1 - 1]) for i0, i1 in zip(edges[:-1], edges[1:], strict=True)]
-        )
-        o = np.array(
-            [local_peak(tau, slice(i0, i1)) for i0, i1 in zip(edges[:-1], edges[1:], strict=True)]
-        )
-        A = np.column_stack([np.ones_like(c), c])
-        coef, *_ = np.linalg.lstsq(A, o, rcond=None)
-        resid = o - A @ coef
-        se = math.sqrt(
-            float(resid @ resid) / max(len(c) - 2, 1) / max(((c - c.mean()) ** 2).sum(), 1e-12)
-        )
-        sig = abs(coef[1]) * dur > 0.5 * float(np.median(np.diff(mt))) and abs(coef[1]) > 3 * se
-        details.update(drift_se=se, drift_significant=bool(sig))
-        if sig:
-            tau, drift = float(coef[0]), float(coef[1])
+    dur = float(mt[-1] - mt[0])
+    # drift: re-fit the offset per window, regress on mocap time
+    edges = np.searchsorted(mt, mt[0] + window_s * np.arange(int(dur // window_s) + 1))
+    spans = list(zip(edges[:-1], edges[1:], strict=True))
+    fit = drift_from_windows(
+        [0.5 * (mt[i0] + mt[i1 - 1]) for i0, i1 in spans],
+        [local_peak(tau, slice(i0, i1)) for i0, i1 in spans],
+        window_s=window_s,
+        span_s=dur,
+    )
+    details.update(fit.details)
+    drift = fit.drift
+    if drift is not None:
+        tau = fit.intercept_s
     return ClockMap(
         float(tau),
         drift,

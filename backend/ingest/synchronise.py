@@ -4,7 +4,8 @@
   reference (crank IMU, 4iiii crank accelerometer, Delsys sensor on the crank, frame IMU);
 * files recorded by the same device (MetaWear gyro + accel, reed + crank torque) share a
   clock: ``same_clock={"crank_imu_gyro": "crank_imu_acc", "crank_reed": "crank_pm"}``;
-* ergometer crank-angle events -> cadence cross-correlation with the crank gyro;
+* ergometer crank-angle events (SRM, Sec. 4.1) -> the crank angle against a synchronised
+  crank accelerometer, by gravity's turn in the sensor's axes (`crank_accel`);
 * mocap -> the ergometer crank angle (5-deg events, or a Spike2 angle channel) vs the pedal:
   the pedal spindle found from the heel and toe markers (`clocks.pedal_spindle`), whose angle
   about the bottom bracket is the crank angle itself, when a known marker set gives them;
@@ -28,15 +29,15 @@ from backend.ingest.clocks import (
     ClockMap,
     NotSynchronisable,
     TrialClocks,
-    cadence_from_events,
+    accel_axes,
     pedal_marker,
     pedal_spindle,
     sync_by_accel,
-    sync_by_signal,
     sync_gates_to_onset,
     sync_mocap_to_crank,
     with_reference_clock,
 )
+from backend.ingest.crank_accel import sync_events_to_crank_accel
 from backend.ingest.ergometer import crank_from_angle_channel
 from backend.ingest.joint_angles import lab_axes, leg_points, sagittal
 from backend.ingest.parsed import ParsedRecording, ParsedStream
@@ -96,23 +97,13 @@ def synchronise_recordings(
     for key, rec in recs.items():
         if key in sync.clocks or key in sync.unsynchronised:
             continue
-        if rec.device_kind == "ergometer" and "crank_events" in rec.streams and gyro is not None:
-            ev = rec.stream("crank_events")
-            tc, wc = cadence_from_events(ev.time, ev.data["crank_angle_rad"].to_numpy())
+        if rec.device_kind == "ergometer" and "crank_events" in rec.streams:
             try:
-                sync.clocks[key] = sync_by_signal(
-                    gyro[0],
-                    gyro[1],
-                    tc,
-                    wc,
-                    highpass_hz=1.0,
-                    max_lag_s=max_lag_s,
-                    method="cadence_xcorr",
+                sync.clocks[key] = sync_crank_events(
+                    rec.stream("crank_events"), recs, sync, max_lag_s
                 )
             except NotSynchronisable as exc:
-                sync.unsynchronised[key] = (
-                    f"cannot synchronise the crank angle on the crank gyro's cadence: {exc}"
-                )
+                sync.unsynchronised[key] = str(exc)
         elif rec.device_kind == "timing" and gyro is not None:
             g = rec.stream("gates").data
             sync.clocks[key] = sync_gates_to_onset(float(g["time_s"].iloc[0]), *gyro)
@@ -144,6 +135,36 @@ def synchronise_recordings(
         if key not in sync.clocks and key not in sync.unsynchronised:
             sync.unsynchronised[key] = _no_method(key, rec, same_clock, crank_gyro, gyro)
     return sync
+
+
+def sync_crank_events(
+    events: ParsedStream, recs: dict[str, ParsedRecording], sync: TrialClocks, max_lag_s: float
+) -> ClockMap:
+    """An ergometer's clock from its crank-angle events against a synchronised accelerometer
+    on the crank (`crank_accel.sync_events_to_crank_accel`): the reference's first, then the
+    other synchronised ones in turn; one that does not turn with the crank (a frame IMU) is
+    refused by its fit. NotSynchronisable with every attempt's reason when none fits."""
+    order = [sync.reference] + [k for k in sync.clocks if k != sync.reference]
+    reasons = []
+    for key in order:
+        acc = accel_stream(recs[key]) if key in recs else None
+        if acc is None:
+            continue
+        t, a = accel_axes(acc, drop_saturated=True)
+        try:
+            return sync_events_to_crank_accel(
+                events.time,
+                events.data["crank_angle_rad"].to_numpy(),
+                sync.to_trial(key, t),
+                a,
+                max_lag_s=max_lag_s,
+            )
+        except NotSynchronisable as exc:
+            reasons.append(f"on {recs[key].source}: {exc}")
+    why = "; ".join(reasons) or "no synchronised accelerometer is in the trial"
+    raise NotSynchronisable(
+        f"cannot synchronise the crank-angle events on a crank accelerometer: {why}"
+    )
 
 
 def ergometer_crank_angle(rec: ParsedRecording) -> tuple[np.ndarray, np.ndarray, bool]:
@@ -257,9 +278,9 @@ def _no_method(
 ) -> str:
     if key in same_clock:
         return f"cannot synchronise: it shares the clock of '{same_clock[key]}', which has none"
-    if rec.device_kind in ("ergometer", "timing") and gyro is None:
+    if rec.device_kind == "timing" and gyro is None:
         why = "no crank gyroscope given" if crank_gyro is None else "the crank gyro has no clock"
-        return f"cannot synchronise a {rec.device_kind} recording: {why}"
+        return f"cannot synchronise a timing recording: {why}"
     return (
         f"cannot synchronise: no method for this {rec.device_kind or 'unknown'} recording "
         "(no accelerometer, no crank angle); name the recording it shares a clock with "

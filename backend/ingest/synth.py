@@ -38,6 +38,7 @@ TOE_FROM_ANKLE = np.array([0.14, -0.07])
 HEEL_FROM_ANKLE = np.array([-0.05, -0.07])
 TRUTH_RATE_HZ = 1000.0
 RIGHT_OVER_LEFT_TORQUE = 1.06  # built-in L/R torque asymmetry
+STROKE_MODULATION = 0.06  # cadence swing twice per revolution, relative (make_truth)
 
 GONIO_JOINTS = [
     "right_hip",
@@ -152,10 +153,14 @@ def make_truth(
     release_s: float = 2.0,
     top_cadence_rpm: float = 130.0,
     on_track: bool = True,
+    stroke_modulation: float = STROKE_MODULATION,
 ) -> Truth:
     """Kinematic truth of one standing start. ``on_track=False`` (ergometer): the bike is
     fixed, so there is no rolling vibration and no gate-clamp jolt (``vib`` is zero; the
-    random draws are made all the same so the other noise of a seed does not change)."""
+    random draws are made all the same so the other noise of a seed does not change).
+    ``stroke_modulation``: relative swing of the cadence twice per revolution (the pedal
+    strokes); an ergometer's heavy flywheel (Sec. 4.2: 33.5 kg m^2 effective inertia)
+    smooths it to ~1-2 %, which leaves a sprint from rest mostly a smooth ramp."""
     n = int(round(duration_s * TRUTH_RATE_HZ)) + 1
     t = np.arange(n) / TRUTH_RATE_HZ
     tau = 1.6
@@ -167,7 +172,7 @@ def make_truth(
         [[0], np.cumsum(0.5 * (w_base[1:] + w_base[:-1]) / TRUTH_RATE_HZ)]
     )
     for _ in range(2):  # twice-per-revolution stroke modulation of cadence
-        w = w_base * (1 + 0.06 * np.sin(2 * theta - 0.6) * np.minimum(s / 0.5, 1))
+        w = w_base * (1 + stroke_modulation * np.sin(2 * theta - 0.6) * np.minimum(s / 0.5, 1))
         theta = theta0 + np.concatenate([[0], np.cumsum(0.5 * (w[1:] + w[:-1]) / TRUTH_RATE_HZ)])
     omega = np.gradient(theta, t)
     v = omega / (2 * math.pi) * GEAR * WHEEL_CIRC_M
@@ -265,19 +270,23 @@ def write_synthetic_trial(
     scenario: str = "track",
     devices: tuple[str, ...] | None = None,
     goniometer_rate_hz: float | None = None,
+    *,
+    stroke_modulation: float = STROKE_MODULATION,
+    clocks: dict[str, tuple[float, float]] | None = None,
 ) -> Path:
     """Write one synthetic trial (device files + truth.json + truth.parquet) to ``out_dir``.
 
     ``scenario``: "track" (crank IMU, frame IMU, 4iiii-style crank PM + reed, goniometers,
     timing gates) or "ergometer" (adds the SRM-style ergometer and mocap TRC, no gates).
-    Returns the path of truth.json.
+    ``clocks``: device -> (offset_s, drift) replacing DEFAULT_CLOCKS' (a hidden clock for a
+    test); ``stroke_modulation``: see `make_truth`. Returns the path of truth.json.
     """
     rng = np.random.default_rng(seed)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     devices = devices or SCENARIOS[scenario]
     on_track = scenario == "track"
-    tr = make_truth(duration_s, rng, on_track=on_track)
+    tr = make_truth(duration_s, rng, on_track=on_track, stroke_modulation=stroke_modulation)
     t_end = float(tr.t[-1])
     truth: dict = {
         "seed": seed,
@@ -293,6 +302,7 @@ def write_synthetic_trial(
 
     def clock(dev):
         fs, off, drift = DEFAULT_CLOCKS[dev]
+        off, drift = (clocks or {}).get(dev, (off, drift))
         if dev == "goniometer" and goniometer_rate_hz:
             fs = goniometer_rate_hz
         truth["devices"][dev] = {"rate_hz": fs, "offset_s": off, "drift": drift}

@@ -31,10 +31,11 @@ def sync_trial(
     trial_id: int, user: CurrentUser, db: DB, settings: AppSettings, body: SyncIn | None = None
 ) -> dict:
     """Align every stream of the trial on one clock (accelerometer cross-correlation, shared
-    device clocks, the ergometer crank angle vs the pedal spindle for motion capture,
-    crank-motion onset for timing gates; thesis Sec. 4.1, 5.1.1). A trial without a crank
-    IMU (ergometer + motion capture) runs on the ergometer's clock. Streams with a manual
-    override keep it."""
+    device clocks, an SRM's crank-angle events vs a crank accelerometer, the ergometer crank
+    angle vs the pedal spindle for motion capture, crank-motion onset for timing gates;
+    thesis Sec. 4.1, 5.1.1). A trial without a crank IMU (ergometer + motion capture) runs on
+    the ergometer's clock. Each recording's drift is null with a `drift_reason` where the
+    record is too short to show one. Streams with a manual override keep it."""
     trial = get_owned(db, Trial, trial_id, user)
     plan = None
     if body is not None and body.reference_recording_id is not None:

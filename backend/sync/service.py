@@ -1,7 +1,9 @@
 """Synchronising a trial's stored recordings (backend.ingest.session) and storing the result.
 
-Each stream row gets `clock_offset_s`, `clock_drift` (t_trial = offset + (1 + drift)·t_device)
-and `sync_quality`; the method and the automatic estimate live in `columns["sync"]`. Raw files
+Each stream row gets `clock_offset_s`, `clock_drift` (t_trial = offset + (1 + drift)·t_device;
+None when the record is too short to show a drift: none is applied, and the report's
+`drift_reason` says why) and `sync_quality`; the method and the automatic estimate live in
+`columns["sync"]`. Raw files
 and Parquet streams are never rewritten. Streams with a manual override keep it when the
 automatic sync runs again.
 """
@@ -176,7 +178,9 @@ def _clock_json(clock: ClockMap | None) -> dict[str, Any] | None:
         return None
     return {
         "offset_s": clock.offset_s,
-        "drift": clock.drift,
+        "drift": clock.drift,  # None: not estimated, drift_reason says why
+        "drift_se": clock.details.get("drift_se") if clock.drift is not None else None,
+        "drift_reason": clock.details.get("drift_reason") if clock.drift is None else None,
         "quality": clock.quality,
         "method": clock.method,
         "manual": clock.manual,
@@ -186,7 +190,7 @@ def _clock_json(clock: ClockMap | None) -> dict[str, Any] | None:
 def _apply(s: Stream, clock: ClockMap, manual: bool, note: str = "") -> None:
     previous = dict(s.columns.get("sync") or {})
     s.clock_offset_s = float(clock.offset_s)
-    s.clock_drift = float(clock.drift)
+    s.clock_drift = None if clock.drift is None else float(clock.drift)
     s.sync_quality = None if clock.quality is None else float(clock.quality)
     s.sync_override = manual
     entry = {"method": clock.method, "details": json_safe(clock.details)}

@@ -10,3 +10,6 @@ DEG = math.pi / 180.0  # rad per degree
 RPM = 2.0 * math.pi / 60.0  # rad/s per revolution per minute
 KMH = 1.0 / 3.6  # m/s per km/h
 PER_MINUTE = 1.0 / 60.0  # Hz per event per minute (heart rate, cadence counts)
+MPH = 0.44704  # m/s per mile per hour (international mile, exact)
+MILE = 1609.344  # m per mile
+FOOT = 0.3048  # m per foot

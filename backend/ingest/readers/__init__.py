@@ -7,6 +7,7 @@ from backend.ingest.readers import (  # noqa: F401
     headunit_csv,
     imu,
     pose,
+    powertap,
     spike2,
     srm,
     startlab_csv,
