@@ -189,6 +189,19 @@ def _print_report(header: str, report) -> None:  # noqa: ANN001 - backend.transf
     typer.echo(f"  {'files':<18} {report.files:>8} ({report.bytes:,} bytes)")
 
 
+def _transfer(settings, run):  # noqa: ANN001, ANN202 - Settings, () -> backend.transfer.Report
+    """`run()` on an up-to-date schema; a refusal (schema, archive, names) exits 2 with why."""
+    from backend.db.migrate import SchemaOutdated, ensure_schema
+    from backend.transfer import TransferError
+
+    try:
+        ensure_schema(settings.effective_database_url, auto_upgrade=settings.mode == "embedded")
+        return run()
+    except (SchemaOutdated, TransferError) as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from exc
+
+
 @app.command("export")
 def export_cmd(
     file: Annotated[Path, typer.Argument(help="the archive to write (a .zip file)")],
@@ -196,16 +209,10 @@ def export_cmd(
 ) -> None:
     """Write one team (users, athletes, trials, raw uploads, streams, jobs, results) to an
     archive that `startlab import` reads into any deployment. API tokens are not included."""
-    from backend.db.migrate import SchemaOutdated, ensure_schema
-    from backend.transfer import TransferError, export_team
+    from backend.transfer import export_team
 
     settings = _settings()
-    try:
-        ensure_schema(settings.effective_database_url, auto_upgrade=settings.mode == "embedded")
-        report = export_team(settings, team, file)
-    except (SchemaOutdated, TransferError) as exc:
-        typer.echo(f"error: {exc}", err=True)
-        raise typer.Exit(2) from exc
+    report = _transfer(settings, lambda: export_team(settings, team, file))
     _print_report(
         f"exported team {report.team!r} (id {report.team_id}) to {file} "
         f"(database revision {report.revision})",
@@ -222,19 +229,13 @@ def import_cmd(
 ) -> None:
     """Read a team archive into this deployment as a new team (new ids), all or nothing.
     Jobs that were queued or running at export are imported as failed."""
-    from backend.db.migrate import SchemaOutdated, ensure_schema
-    from backend.transfer import RUNNING_ERROR, TransferError, import_team
+    from backend.transfer import RUNNING_ERROR, import_team
 
     settings = _settings()
     if not file.is_file():
         typer.echo(f"error: {file} not found", err=True)
         raise typer.Exit(2)
-    try:
-        ensure_schema(settings.effective_database_url, auto_upgrade=settings.mode == "embedded")
-        report = import_team(settings, file, team_name)
-    except (SchemaOutdated, TransferError) as exc:
-        typer.echo(f"error: {exc}", err=True)
-        raise typer.Exit(2) from exc
+    report = _transfer(settings, lambda: import_team(settings, file, team_name))
     _print_report(
         f"imported team {report.team!r} as id {report.team_id} from {file} "
         f"(written at database revision {report.revision})",

@@ -9,15 +9,19 @@ import uuid
 from tests.conftest import REPO, settings_env
 
 
-def startlab(deployment, *args: str, **env: str) -> subprocess.CompletedProcess:  # noqa: ANN001
+def startlab_env(env: dict[str, str], *args: str) -> subprocess.CompletedProcess:
     return subprocess.run(
         [sys.executable, "-m", "backend.cli", *args],
         cwd=REPO,
-        env={**settings_env(deployment), **env},
+        env=env,
         capture_output=True,
         text=True,
         timeout=120,
     )
+
+
+def startlab(deployment, *args: str, **env: str) -> subprocess.CompletedProcess:  # noqa: ANN001
+    return startlab_env({**settings_env(deployment), **env}, *args)
 
 
 def test_user_create_then_login_and_api_token(deployment, client):
@@ -87,16 +91,12 @@ def test_user_create_rejects_short_password_and_bad_role(deployment):
 
 def test_user_create_on_a_fresh_data_dir_creates_it(tmp_path):
     data_dir = tmp_path / "not-yet"
-    env = {"PATH": "/usr/bin:/bin", "DATA_DIR": str(data_dir), "STARTLAB_PASSWORD": "fresh-data-dir-password"}
-    r = subprocess.run(
-        [sys.executable, "-m", "backend.cli", "user", "create", "--email", "coach@fresh.example"]
-        + ["--team", "New"],
-        cwd=REPO,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    env = {
+        "PATH": "/usr/bin:/bin",
+        "DATA_DIR": str(data_dir),
+        "STARTLAB_PASSWORD": "fresh-data-dir-password",
+    }
+    r = startlab_env(env, "user", "create", "--email", "coach@fresh.example", "--team", "New")
     assert r.returncode == 0, r.stderr
     assert (data_dir / "startlab.sqlite3").is_file()
 
@@ -114,14 +114,7 @@ def test_production_mode_refuses_dev_secret(tmp_path):
         "DATABASE_URL": f"sqlite:///{tmp_path}/x.db",
         "DATA_DIR": str(tmp_path),
     }
-    r = subprocess.run(
-        [sys.executable, "-m", "backend.cli", "db", "current"],
-        cwd=REPO,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
+    r = startlab_env(env, "db", "current")
     assert r.returncode == 2 and "SECRET_KEY" in r.stderr
 
 
