@@ -69,6 +69,18 @@ def _drop_pg_database(url: str) -> None:
     admin.dispose()
 
 
+def run_cli(env: dict[str, str], *args: str, timeout: float = 120) -> subprocess.CompletedProcess:
+    """`startlab ARGS` in a subprocess with exactly `env`, as an operator runs it."""
+    return subprocess.run(
+        [sys.executable, "-m", "backend.cli", *args],
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
 def make_settings(**env: str) -> Settings:
     return Settings(**env)  # type: ignore[arg-type]  # aliases: DATABASE_URL, REDIS_URL, ...
 

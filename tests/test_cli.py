@@ -6,22 +6,11 @@ import subprocess
 import sys
 import uuid
 
-from tests.conftest import REPO, settings_env
-
-
-def startlab_env(env: dict[str, str], *args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "backend.cli", *args],
-        cwd=REPO,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+from tests.conftest import REPO, run_cli, settings_env
 
 
 def startlab(deployment, *args: str, **env: str) -> subprocess.CompletedProcess:  # noqa: ANN001
-    return startlab_env({**settings_env(deployment), **env}, *args)
+    return run_cli({**settings_env(deployment), **env}, *args)
 
 
 def test_user_create_then_login_and_api_token(deployment, client):
@@ -96,7 +85,7 @@ def test_user_create_on_a_fresh_data_dir_creates_it(tmp_path):
         "DATA_DIR": str(data_dir),
         "STARTLAB_PASSWORD": "fresh-data-dir-password",
     }
-    r = startlab_env(env, "user", "create", "--email", "coach@fresh.example", "--team", "New")
+    r = run_cli(env, "user", "create", "--email", "coach@fresh.example", "--team", "New")
     assert r.returncode == 0, r.stderr
     assert (data_dir / "startlab.sqlite3").is_file()
 
@@ -114,7 +103,7 @@ def test_production_mode_refuses_dev_secret(tmp_path):
         "DATABASE_URL": f"sqlite:///{tmp_path}/x.db",
         "DATA_DIR": str(tmp_path),
     }
-    r = startlab_env(env, "db", "current")
+    r = run_cli(env, "db", "current")
     assert r.returncode == 2 and "SECRET_KEY" in r.stderr
 
 

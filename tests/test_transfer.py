@@ -9,7 +9,6 @@ import json
 import re
 import socket
 import subprocess
-import sys
 import uuid
 import zipfile
 from collections.abc import Callable, Iterator
@@ -47,11 +46,11 @@ from backend.db.models import (
 from backend.settings import Settings
 from backend.transfer import RUNNING_ERROR, TransferError, import_team
 from tests.conftest import (
-    REPO,
     SHARED,
     _create_pg_database,
     _drop_pg_database,
     make_settings,
+    run_cli,
     settings_env,
 )
 from tests.test_jobs import wait_terminal
@@ -76,14 +75,7 @@ pytestmark = pytest.mark.skipif(not REAL.is_dir(), reason=f"shared data not foun
 
 
 def cli(env: dict[str, str], *args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "backend.cli", *args],
-        cwd=REPO,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    return run_cli(env, *args, timeout=300)
 
 
 def login(client: TestClient, email: str, password: str = PASSWORD) -> dict[str, str]:
