@@ -19,7 +19,7 @@ import psutil
 import pytest
 
 from backend.ingest import IngestError, read_recording
-from tests.conftest import REPO
+from tests.conftest import REPO, SHARED
 from tests.test_recordings_api import make_trial, stored_files, upload
 
 BENCH = REPO / "bench" / "bench_upload_memory.py"
@@ -202,3 +202,40 @@ def test_a_parser_that_dies_is_the_memory_limit_under_one_and_a_422_without():
     crash = _died("trial.c3d", -11, unlimited)
     assert isinstance(crash, IngestError) and crash.file == "trial.c3d"
     assert "SIGSEGV" in crash.message
+
+
+VICON_C3D = SHARED / "data" / "real" / "ezc3d-testfiles" / "Vicon.c3d"
+
+
+@pytest.mark.skipif(not VICON_C3D.is_file(), reason=f"{VICON_C3D} not found")
+def test_a_parse_killed_at_its_time_limit_leaves_no_copy_of_the_upload(tmp_path, monkeypatch):
+    """The C3D reader copies the upload to a temporary file for ezc3d; a child killed while
+    ezc3d reads cannot remove it. The copy is in the parse's scratch folder, which the API
+    removes, not in the system's /tmp. The child here is forked from this process (not the
+    forkserver) so that ezc3d is the stand-in below, which notes where its file is and hangs."""
+    import multiprocessing as mp
+
+    from backend.ingest.readers import c3d
+    from backend.recordings import child
+
+    seen = tmp_path / "seen"
+
+    def hanging_ezc3d(path: str):
+        seen.write_text(path)
+        time.sleep(600)
+
+    monkeypatch.setattr(c3d.ezc3d, "c3d", hanging_ezc3d)
+    monkeypatch.setattr(child, "_context", lambda: mp.get_context("fork"))
+    files_tmp = tmp_path / "files" / "tmp"
+    files_tmp.mkdir(parents=True)
+    upload_path = files_tmp / "upload-c3d"
+    upload_path.write_bytes(VICON_C3D.read_bytes())
+    staging = files_tmp / "upload-c3d.streams"
+    staging.mkdir()
+    parse = child.ChildParser(child.ParseLimits(None, 3.0, 1))
+    with pytest.raises(IngestError, match="UPLOAD_PARSE_TIME_LIMIT_S"):
+        parse(upload_path, "Vicon.c3d", None, 10**9, staging)
+    copy = Path(seen.read_text())
+    assert copy.parent == child.scratch_dir(staging)  # not the system's /tmp
+    assert not copy.exists() and not copy.parent.exists()
+    assert sorted(p.name for p in files_tmp.iterdir()) == ["upload-c3d", "upload-c3d.streams"]

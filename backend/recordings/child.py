@@ -12,6 +12,12 @@ Parquet files into a staging folder and sends back the small metadata
 The child runs under limits (UPLOAD_PARSE_*): its address space (RLIMIT_AS, on top of what
 the imported libraries map), a wall-clock time, and how many run at once per API process.
 A reader's MemoryError, a crash or a timeout ends that child only; the API answers 413/422.
+
+Readers that hand a file name to a C library (C3D, Spike2) copy the upload to a temporary
+file first. The child's temporary files go into a scratch folder beside the staging folder
+(`<staging>.scratch`, in files/tmp), which the API removes after the child, however it
+ended: a child killed at its time limit cannot remove its own copy, which in the system's
+/tmp would stay there for good.
 """
 
 from __future__ import annotations
@@ -23,7 +29,9 @@ import logging
 import multiprocessing as mp
 import os
 import resource
+import shutil
 import signal
+import tempfile
 import threading
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -140,7 +148,9 @@ def _parse_in_child(
 ) -> ParsedUpload:
     ctx = _context()
     receive, send = ctx.Pipe(duplex=False)
-    args = (send, path, filename, device_kind, max_bytes, out_dir, limits.memory_bytes)
+    scratch = scratch_dir(out_dir)
+    scratch.mkdir(parents=True, exist_ok=True)
+    args = (send, path, filename, device_kind, max_bytes, out_dir, scratch, limits.memory_bytes)
     proc = ctx.Process(target=_child, args=args, name="startlab-parse", daemon=True)
     answered = False
     try:
@@ -163,6 +173,13 @@ def _parse_in_child(
         send.close()
         receive.close()
         _reap(proc, EXIT_WAIT_S if answered else 0.0)
+        shutil.rmtree(scratch, ignore_errors=True)
+
+
+def scratch_dir(out_dir: Path) -> Path:
+    """Where a parse's temporary files go (module docstring): beside its staging folder, so
+    files/tmp's sweep (backend.storage.sweep_tmp) also removes what a killed API left."""
+    return out_dir.with_name(f"{out_dir.name}.scratch")
 
 
 def _reap(proc: BaseProcess, wait_s: float) -> None:
@@ -213,9 +230,11 @@ def _child(
     device_kind: str | None,
     max_bytes: int,
     out_dir: Path,
+    scratch: Path,
     memory_bytes: int | None,
 ) -> None:
     _die_with_parent()
+    tempfile.tempdir = str(scratch)  # the readers' copies for C libraries (module docstring)
     if memory_bytes:
         _limit_address_space(memory_bytes)
     try:
