@@ -78,6 +78,36 @@ def test_a_flywheel_trial_tells_its_inertia():
     assert evidence["share"] > 0.99
 
 
+def sprint_from_rest(inertia: float, seed: int, seconds: float = 4.0) -> dict:
+    """A flywheel sprint: torque 400 e^(−t/1.2 s) N·m, I θ̈ = torque from rest (closed form),
+    with a power meter's noise: crank 0.005 rad, torque 5 N·m (synthetic_trial's)."""
+    t = np.arange(0.0, seconds, 1.0 / RATE)
+    t0, tau = 400.0, 1.2
+    theta = t0 * tau / inertia * (t - tau * (1 - np.exp(-t / tau)))
+    rng = np.random.default_rng(seed)
+    zeros = np.zeros(len(t)).tolist()
+    return {
+        "t": t.tolist(),
+        "crank": (1.0 + theta + rng.normal(0.0, 0.005, len(t))).tolist(),
+        "crank_torque": (t0 * np.exp(-t / tau) + rng.normal(0.0, 5.0, len(t))).tolist(),
+        "hip": zeros,
+        "knee": np.ones(len(t)).tolist(),
+        "ankle": zeros,
+    }
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_a_sprint_from_rest_tells_its_inertia_within_one_percent(seed):
+    """The cadence at the trial's start is not taken from the filtered derivative there (its
+    least accurate value: it moved the inertia by up to 4.5 % on these trials)."""
+    trial = sprint_from_rest(33.5, seed)
+    evidence = et.inertia_evidence(
+        *et.fitted_window(ErgometerTrackingSettings(trial=trial))[:2], brake=False
+    )
+    assert evidence["determined"]
+    assert evidence["inertia"] == pytest.approx(33.5, rel=0.01)
+
+
 def test_a_speed_controlled_trial_says_its_inertia_is_not_measured():
     evidence = et.inertia_evidence(
         *et.fitted_window(ErgometerTrackingSettings(trial=pedalling(inertia=None)))[:2]

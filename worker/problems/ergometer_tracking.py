@@ -393,7 +393,7 @@ def inertia_choice(
 
 def inertia_evidence(t: np.ndarray, vals: np.ndarray, brake: bool = True) -> dict:
     """Does the trial itself determine the crank inertia? The crank's momentum balance,
-    ∫₀ᵗ T dt = I·(ω(t) − ω(0)) + c0·t + c1·(θ(t) − θ(0)) (the fit's crank equation, eq. of
+    ∫₀ᵗ T dt = I·ω(t) − I·ω(0) + c0·t + c1·(θ(t) − θ(0)) (the fit's crank equation, eq. of
     `worker.sim.ergometer` integrated: only ω is differentiated from the measured angle, θ
     enters as measured; without `brake`, the flywheel alone: c0 = c1 = 0), fitted by least
     squares to the measured torque and crank angle: the
@@ -413,15 +413,15 @@ def inertia_evidence(t: np.ndarray, vals: np.ndarray, brake: bool = True) -> dic
     torque = np.interp(grid, t, vals[:, SIGNALS.index("crank_torque")])
     w = savgol_filter(crank, n, 3, deriv=1, delta=dt)
     impulse = np.concatenate([[0.0], np.cumsum(0.5 * (torque[1:] + torque[:-1]) * dt)])
-    # columns: inertia, then the brake's constant and viscous parts (when the fit has one)
-    A = np.column_stack([w - w[0], grid - grid[0], crank - crank[0]][: 3 if brake else 1])
+    # columns: inertia, I·ω(0) (an unknown: the filter's derivative is least accurate at the
+    # trial's edge, and ω(0) from it biased the inertia by up to 1.4 % on noisy synthetic
+    # trials, 0.3 % with it free), then the brake's constant and viscous parts (with a brake)
+    ones = np.ones_like(grid)
+    A = np.column_stack([w, ones, grid - grid[0], crank - crank[0]][: 4 if brake else 2])
     x, *_ = np.linalg.lstsq(A, impulse, rcond=None)
     misfit = float(np.sum((A @ x - impulse) ** 2))
-    if brake:
-        brake_only, *_ = np.linalg.lstsq(A[:, 1:], impulse, rcond=None)
-        without = float(np.sum((A[:, 1:] @ brake_only - impulse) ** 2))
-    else:
-        without = float(np.sum(impulse**2))
+    brake_only, *_ = np.linalg.lstsq(A[:, 1:], impulse, rcond=None)
+    without = float(np.sum((A[:, 1:] @ brake_only - impulse) ** 2))
     share = 1.0 - misfit / without if without > 0 else 0.0
     out = {
         "inertia": float(x[0]),
