@@ -154,25 +154,27 @@ def test_a_repeated_job_starts_from_its_stored_answer_and_ends_there(tmp_path):
     assert sum(m["iterations"] for m in again.convergence["meshes"]) < n_first / 3
 
 
-def test_the_shipped_library_starts_every_mesh_of_the_default_sprint():
+@pytest.mark.parametrize("kind", ["ergometer-predictive", "standing-start"])
+def test_the_shipped_library_starts_every_mesh_of_the_default_problems(kind):
     """The library (worker/problems/library) holds the default athlete's solved meshes for
-    this code's NLP layout: a change of layout or scaling that orphans it fails here (rebuild:
-    python -m worker.problems.store ergometer-predictive)."""
+    this code's NLP layout, so a new athlete near the default starts every mesh from them: a
+    change of layout or scaling that orphans it fails here (rebuild: python -m
+    worker.problems.store KIND)."""
     from worker.ocp.transcription import nlp_signature
+    from worker.problems.entry import PROBLEMS, settings_for
     from worker.problems.store import LIBRARY, store_key
 
-    s = ErgometerPredictiveSettings(athlete=AthleteBody(height_m=1.84, mass_kg=95.0))
+    problem = PROBLEMS[kind]
+    s = settings_for(kind, {"athlete": {"height_m": 1.84, "mass_kg": 95.0}})
     raw = s.to_dict()
-    ocp = ep.build(s).ocp
+    ocp = problem.build(s).ocp
     library = SolutionStore([LIBRARY])
     for k in range(s.solver.max_meshes):
-        key = store_key(
-            ep.PROBLEM.kind,
-            structure(raw),
-            nlp_signature(ocp, s.solver.mesh * 2**k, s.solver.scheme),
-        )
+        n = s.solver.mesh * 2**k
+        mesh = n if problem.mesh is None else problem.mesh(s, n)
+        key = store_key(kind, structure(raw), nlp_signature(ocp, mesh, s.solver.scheme))
         hit = library.nearest(key, features(raw))
-        assert hit is not None, f"no library start for mesh {k}"
+        assert hit is not None, f"no library start for mesh {k} ({mesh} intervals)"
         assert hit.distance == pytest.approx(5.0 / 95.0)
 
 
