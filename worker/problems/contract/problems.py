@@ -4,7 +4,7 @@ settings and the problem's own options, with units and bounds. SI units and radi
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import Field, model_validator
 
@@ -55,6 +55,17 @@ class _Simulation(Contract):
     # model bounds a result may ride (summary.bounds_active), Table A.1 by default
     crank_rate_max: float = CRANK_RATE_MAX
     joint_rate_max: JointRateLimits = JOINT_RATE_MAX
+
+    @model_validator(mode="before")
+    @classmethod
+    def _solver_over_problem_defaults(cls, data: Any) -> Any:
+        """A partial `solver` is read over this problem's own solver defaults (its first mesh,
+        meshes, refinement), not over SolverSettings' generic ones: {"solver": {"tol": 1e-5}}
+        must not turn the standing start's 200 + 2 meshes into 100 + 3."""
+        if isinstance(data, dict) and isinstance(data.get("solver"), dict):
+            own = cls.model_fields["solver"].default_factory().model_dump(exclude_unset=True)
+            data = {**data, "solver": {**own, **data["solver"]}}
+        return data
 
     def make_athlete(self) -> AthleteBody:
         return self.athlete
@@ -245,7 +256,12 @@ class ErgometerTrackingSettings(_Simulation):
     capacity_eps: float | None = CAPACITY_EPS
     torque_model: TorqueModel = TORQUE_MODEL
     continuation_loop_tol: float | None = CONTINUATION_LOOP_TOL
-    solver: SolverSettings = Field(default_factory=lambda: SolverSettings(mesh=100))
+    # error refinement: a tracking fit's misfit is near zero, so the doubling rule's 0.1 %
+    # objective change was never met (100 -> 200 -> 400, not converged); the local error
+    # accepts the refined mesh on its own (README, "Answers in seconds": measured)
+    solver: SolverSettings = Field(
+        default_factory=lambda: SolverSettings(mesh=100, refinement="error")
+    )
 
     @model_validator(mode="after")
     def _consistent(self) -> ErgometerTrackingSettings:
