@@ -59,6 +59,25 @@ def test_unknown_settings_are_rejected():
     assert set(KINDS) == {"ergometer-predictive", "ergometer-tracking", "standing-start"}
 
 
+def test_a_partial_solver_keeps_the_problems_own_solver_defaults():
+    """Submitting one solver setting changes that setting only: the standing start keeps its
+    200-interval launch mesh and two meshes, the sprint its 50-interval first mesh, the
+    tracking fit its error refinement (these differ from SolverSettings' generic 100 x 3)."""
+    standing = settings_for("standing-start", {"solver": {"tol": 1e-5}})
+    assert (standing.solver.mesh, standing.solver.max_meshes, standing.solver.tol) == (200, 2, 1e-5)
+    sprint = settings_for("ergometer-predictive", {"solver": {"second_start": False}})
+    assert (sprint.solver.mesh, sprint.solver.second_start) == (50, False)
+    trial = {k: [0.05 * i for i in range(12)] for k in ("t", *SIGNALS)}
+    fit = settings_for("ergometer-tracking", {"trial": trial, "solver": {"max_meshes": 2}})
+    assert (fit.solver.refinement, fit.solver.max_meshes) == ("error", 2)
+    asked = settings_for("standing-start", {"solver": {"mesh": 100, "refinement": "error"}})
+    assert (asked.solver.mesh, asked.solver.max_meshes, asked.solver.refinement) == (
+        100,
+        2,
+        "error",
+    )
+
+
 def test_solve_command_needs_a_trial_for_tracking(tmp_path):
     with pytest.raises(ValueError, match="--trial"):
         solve_command("ergometer-tracking", None, None, 10, tmp_path)
