@@ -12,10 +12,9 @@ Each job runs in a fresh process (as the worker's child per solve) through
 `worker.problems.entry.run_problem`, the job service's own entry; the queue's own overhead is
 bench/bench_job_roundtrip.py's (~50 ms). The compiled-object cache is a new directory per run,
 shared by the run's jobs (an install compiles once); the solution store is a new directory
-per "team". Scenarios (predictive): the default athlete on the empty cache and store; a new
-athlete within 3 % in height and mass with that result in the store; the same new athlete
-with an empty store; and in the old checkout the default athlete (to fill its cache) then the
-new athlete.
+per "team"; the shipped library of default-athlete solutions (worker/problems/library) is
+read as in a deployment, and "no stored start" turns the store off (`warm_start_store`:
+false), the cold solve. Each problem's docstring below names its scenarios.
 """
 
 from __future__ import annotations
@@ -135,22 +134,42 @@ def old_pair(args, kind: str, first: dict, then: dict, tmp: Path, label1: str, l
     return ref
 
 
+COLD = {
+    "solver": {"warm_start_store": False}
+}  # no stored start: neither the team's nor the library's
+
+
 def predictive(args) -> None:
+    """The default athlete on an empty cache and team store (the shipped library holds its
+    meshes: distance 0); a new athlete with the default athlete's result in the team's store;
+    the same new athlete with an empty team store (the library's default athlete is its
+    neighbour) and with no stored start at all (cold); with MKL installed, the last two
+    with PARDISO on the refined meshes."""
     kind, base = "ergometer-predictive", {}
     new = {"athlete": NEW_ATHLETE}
+    cold = {**new, **COLD}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        team, other = tmp / "store-team", tmp / "store-other"
+        team = tmp / "store-team"
         r0 = job(ROOT, kind, base, tmp / "jit", team)
-        show("new: default athlete, empty cache and store", r0)
-        r1 = job(ROOT, kind, new, tmp / "jit", team)
-        r2 = job(ROOT, kind, new, tmp / "jit", other)
-        ref = old_pair(args, kind, base, new, tmp, "default athlete", "new athlete (+2 cm, +2 kg)")
-        show("new: new athlete, stored neighbour (default)", r1, ref)
-        show("new: new athlete, empty store", r2, ref)
+        show("new: default athlete, empty cache and team store", r0)
+        runs = {
+            "new athlete, team's stored neighbour": job(ROOT, kind, new, tmp / "jit", team),
+            "new athlete, empty team store (library)": job(
+                ROOT, kind, new, tmp / "jit", tmp / "s2"
+            ),
+            "new athlete, no stored start (cold)": job(ROOT, kind, cold, tmp / "jit", None),
+        }
         if find_mkl() is not None:
-            r3 = job(ROOT, kind, new, tmp / "jit", tmp / "store-3", **PARDISO)
-            show("new: new athlete, empty store, MKL PARDISO", r3, ref)
+            runs["new athlete, library, MKL PARDISO"] = job(
+                ROOT, kind, new, tmp / "jit", tmp / "s3", **PARDISO
+            )
+            runs["new athlete, cold, MKL PARDISO"] = job(
+                ROOT, kind, cold, tmp / "jit", None, **PARDISO
+            )
+        ref = old_pair(args, kind, base, new, tmp, "default athlete", "new athlete (+2 cm, +2 kg)")
+        for label, r in runs.items():
+            show(f"new: {label}", r, ref)
 
 
 def tracking(args) -> None:
@@ -179,16 +198,27 @@ def tracking(args) -> None:
 
 
 def standing(args) -> None:
+    """The default athlete on an empty cache and team store (an install's first job: the
+    shipped library holds its solved meshes); a new athlete within 3 % with an empty team
+    store (the library's default athlete is its neighbour); the same new athlete with no
+    stored start at all (warm_start_store off: today's cold solve), as the ratio's
+    reference. With --old, the old checkout's default athlete on its own empty cache."""
     kind = "standing-start"
+    new = {"athlete": NEW_ATHLETE}
+    cold = {**new, **COLD}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         r0 = job(ROOT, kind, {}, tmp / "jit", tmp / "store")
-        ref = job(Path(args.old).resolve(), kind, {}, tmp / "jit-old", None) if args.old else None
-        if ref:
-            show("old: standing start, empty cache", ref)
-        show("new: standing start, empty cache and store", r0, ref)
-        new = {"athlete": NEW_ATHLETE}
-        show("new: new athlete, stored neighbour", job(ROOT, kind, new, tmp / "jit", tmp / "store"))
+        show("new: default athlete, empty cache and team store", r0)
+        r1 = job(ROOT, kind, new, tmp / "jit", tmp / "store-new")
+        ref = job(ROOT, kind, cold, tmp / "jit", None)
+        show("new athlete, cached objects, no stored start (cold)", ref)
+        show("new athlete, cached objects, library neighbour", r1, ref)
+        if args.old:
+            show(
+                "old: default athlete, empty cache",
+                job(Path(args.old).resolve(), kind, {}, tmp / "jit-old", None),
+            )
 
 
 SWEEP_BASE = {"duration": 2.0, "solver": {"second_start": False}}
