@@ -194,6 +194,10 @@ def tracking(args) -> None:
         show("new: tracking, empty cache and store", r0)
         r1 = job(ROOT, kind, settings, tmp / "jit", tmp / "store2")
         ref = old_pair(args, kind, settings, settings, tmp, "tracking", "tracking, cached objects")
+        if ref is None:  # the mesh rule before error refinement became tracking's default
+            doubling = {**settings, "solver": {"refinement": "doubling"}}
+            ref = job(ROOT, kind, doubling, tmp / "jit", tmp / "store3")
+            show("new: tracking, cached objects, doubling rule", ref)
         show("new: tracking, cached objects, empty store", r1, ref)
 
 
