@@ -161,7 +161,11 @@ def source(deployment, client, worker, tmp_path_factory) -> Source:  # noqa: ANN
         # at export: one job queued (never sent, as if waiting behind others) and one
         # running (under a live lease)
         common = {"team_id": team_id, "created_by": admin_id, "kind": "nlp-demo"}
-        lifecycle.create(db, settings={"size": 4}, athlete_id=b, **common)
+        waiting = lifecycle.create(db, settings={"size": 4}, athlete_id=b, **common)
+        # created "ahead", so the session's worker never takes it for a job whose message
+        # the broker lost (worker.jobs.runner.resend_lost_messages, after QUEUED_GRACE_S)
+        # and runs it while a later test compares the source with its import
+        waiting.created_at = _soon()
         running = lifecycle.create(db, settings={"size": 5}, **common)
         # a heartbeat ahead keeps the lease alive: the session's worker leaves the job be
         lease = {"worker": f"{socket.gethostname()}:1", "heartbeat_at": _soon(), "attempts": 1}
