@@ -134,9 +134,8 @@ def old_pair(args, kind: str, first: dict, then: dict, tmp: Path, label1: str, l
     return ref
 
 
-COLD = {
-    "solver": {"warm_start_store": False}
-}  # no stored start: neither the team's nor the library's
+# no stored start: neither the team's nor the library's
+COLD = {"solver": {"warm_start_store": False}}
 
 
 def predictive(args) -> None:

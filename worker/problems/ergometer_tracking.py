@@ -414,8 +414,9 @@ def inertia_evidence(t: np.ndarray, vals: np.ndarray, brake: bool = True) -> dic
     w = savgol_filter(crank, n, 3, deriv=1, delta=dt)
     impulse = np.concatenate([[0.0], np.cumsum(0.5 * (torque[1:] + torque[:-1]) * dt)])
     # columns: inertia, I·ω(0) (an unknown: the filter's derivative is least accurate at the
-    # trial's edge, and ω(0) from it biased the inertia by up to 1.4 % on noisy synthetic
-    # trials, 0.3 % with it free), then the brake's constant and viscous parts (with a brake)
+    # trial's edge: ω(0) from it moved the inertia by up to 4.5 % on the noisy sprints of
+    # tests/problems/test_tracking_window.py, within 0.6 % with it free), then the brake's
+    # constant and viscous parts (with a brake)
     ones = np.ones_like(grid)
     A = np.column_stack([w, ones, grid - grid[0], crank - crank[0]][: 4 if brake else 2])
     x, *_ = np.linalg.lstsq(A, impulse, rcond=None)
