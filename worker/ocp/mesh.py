@@ -26,6 +26,16 @@ process waits for it whatever the wall time, repeating its last progress report 
 after max(HUNG_MIN_S, HUNG_FACTOR x the main solve's time)). A stopped child is reported:
 `stopped` with `stop_reason`.
 
+Solved ahead (`settings.solve_ahead`, doubling refinement): when the first mesh starts from a
+stored solution there is no second start and the second core is free; when the store also
+holds a start for the finest mesh, that mesh does not depend on the coarser ones. A forked
+child then solves it from its stored start while this process solves the coarser meshes; on
+reaching it this process re-solves from the child's point and multipliers (a few iterations).
+The answer is the sequential loop's (same NLP, same start) whatever the load: this process
+waits for the child (repeating its last progress report, so a cancel still stops both). A
+child that failed or found no stored start leaves the mesh to this process as before. The
+child's work is in the mesh's record (`solved_ahead`).
+
 Convergence: the objectives of two consecutive tight (not relaxed) meshes differ by less than
 `objective_rtol` (relative, |J| floored at OBJECTIVE_FLOOR), the last one's path error
 (`MeshCheck.path_error`: by default the fine-sampled path-constraint violation, user units) is
@@ -91,6 +101,7 @@ class RefinementSettings(Protocol):
     guard_iterations: int
     guard_mu_max: float
     second_start: bool
+    solve_ahead: bool  # the finest mesh on the second core (docstring)
     refinement: str  # "error": split intervals over defect_tol; "doubling": halve every one
     defect_tol: float  # accepted largest relative local error per interval (error refinement)
     max_intervals: int  # most intervals per phase a refined mesh may have
@@ -240,9 +251,10 @@ def solve_refined(
     docstring holds or settings.max_meshes meshes are solved. `problem`: an OCP (solved with
     `guess` on the first mesh) or the hooks of a problem. callback(IterationInfo) after every
     IPOPT iteration (and the last one again every WAIT_POLL_S while the first mesh waits for
-    its second start); returning False or raising Cancelled stops the solve and raises
-    Cancelled. saved_settings: stored with the solution (`Solution.settings`). Returns the
-    last mesh's Solution with `convergence` = {converged, reason, meshes, t_total, rule}."""
+    its second start, or a mesh for the child solving it ahead); returning False or raising
+    Cancelled stops the solve and raises Cancelled. saved_settings: stored with the solution
+    (`Solution.settings`). Returns the last mesh's Solution with `convergence` = {converged,
+    reason, meshes, t_total, rule}."""
     hooks = problem if isinstance(problem, RefinementHooks) else RefinementHooks(problem, guess)
     t_start = time.perf_counter()
     n_meshes = settings.n_meshes
@@ -252,76 +264,93 @@ def solve_refined(
     converged, reason = False, "max_meshes reached"
     by_error = settings.refinement == "error"
     next_mesh = None  # error refinement: the breakpoints the last solution asked for
-    for k in range(n_meshes):
-        t0 = time.perf_counter()
-        stage = hooks.stage(relax=k == 0 and n_meshes > 1)
-        t_model = time.perf_counter() - t0
-        mesh = next_mesh if next_mesh is not None else hooks.mesh(settings.mesh * 2**k)
-        n_int = {ph.name: _n_intervals(mesh, ph.name) for ph in stage.ocp.phases}
-        hooks.building(k, sum(n_int.values()))
-        start = hooks.start(k, stage.ocp, mesh, stage.guess if prev is None else prev.to_guess())
-        second = None
-        if k == 0 and settings.second_start and (start is None or start.nlp is None):
-            second = SecondStart(hooks, stage.ocp, mesh, settings, saved_settings)
-        try:
-            solution, guard_note, t_lost = _solve_guarded(
-                stage.ocp,
-                mesh,
-                start,
-                settings,
-                second.around(callback) if second is not None else callback,
-                k,
-                saved_settings,
+    ahead: SolveAhead | None = None
+    try:
+        for k in range(n_meshes):
+            t0 = time.perf_counter()
+            stage = hooks.stage(relax=k == 0 and n_meshes > 1)
+            t_model = time.perf_counter() - t0
+            mesh = next_mesh if next_mesh is not None else hooks.mesh(settings.mesh * 2**k)
+            n_int = {ph.name: _n_intervals(mesh, ph.name) for ph in stage.ocp.phases}
+            hooks.building(k, sum(n_int.values()))
+            start = hooks.start(
+                k, stage.ocp, mesh, stage.guess if prev is None else prev.to_guess()
             )
-            if solution.stats["cancelled"]:
-                n_it = solution.stats["iterations"]
-                raise Cancelled(f"cancelled on mesh {k} after {n_it} iterations")
-            check = hooks.check(solution)
-
-            extra = {"t_model": t_model, "t_lost": t_lost, "guard": guard_note}
-            previous = None if stage.relaxed else prev_tight
-            change = _change(solution, previous)
-            rec = _mesh_record(k, n_int, solution, check, change, stage.relaxed, None, extra)
+            stored = start is not None and start.nlp is not None
+            second = None
+            if k == 0 and settings.second_start and not stored:
+                second = SecondStart(hooks, stage.ocp, mesh, settings, saved_settings)
+            elif k == 0 and stored and SolveAhead.applies(settings):
+                ahead = SolveAhead(hooks, settings, saved_settings)
+            ahead_record = None
+            if ahead is not None and k == ahead.k:
+                start, ahead_record = ahead.start_of_mesh(start, callback)
+            mesh_callback = callback
             if second is not None:
-                # the first answer does not wait for the second start; it is replaced if
-                # the second start's is better
-                hooks.solved(k, solution, rec)
-                t_main = solution.stats["t_build"] + solution.stats["t_solve"] + t_lost
-                other = second.result(hung_s=max(HUNG_MIN_S, HUNG_FACTOR * t_main))
-                chosen, check, robust = _better_start(
-                    hooks, solution, check, other, stage.ocp, mesh, settings, callback
+                mesh_callback = second.around(callback)
+            elif ahead is not None and k < ahead.k:
+                mesh_callback = ahead.around(callback)
+            try:
+                solution, guard_note, t_lost = _solve_guarded(
+                    stage.ocp, mesh, start, settings, mesh_callback, k, saved_settings
                 )
-                change = _change(chosen, previous)
-                rec = _mesh_record(k, n_int, chosen, check, change, stage.relaxed, robust, extra)
-                if chosen is not solution:
-                    hooks.solved(k, chosen, rec)
-                solution = chosen
-            else:
-                hooks.solved(k, solution, rec)
-        finally:
-            if second is not None:
-                second.kill()
-        records.append(rec)
-        st = solution.stats
-        accurate = (
-            not stage.relaxed and solution.accuracy["max_defect"] <= settings.defect_tol
-            if by_error
-            else change is not None and change < settings.objective_rtol
-        )
-        if (
-            accurate
-            and check.path_error <= settings.path_tol
-            and st["success"]
-            and not check.flagged
-        ):
-            converged = True
-            reason = hooks.error_reason if by_error else hooks.converged_reason
-            break
-        if by_error:
-            next_mesh = _next_mesh(solution, settings, hooks)
-        prev = solution
-        if not stage.relaxed:
-            prev_tight = solution
+                if solution.stats["cancelled"]:
+                    n_it = solution.stats["iterations"]
+                    raise Cancelled(f"cancelled on mesh {k} after {n_it} iterations")
+                check = hooks.check(solution)
+
+                extra = {"t_model": t_model, "t_lost": t_lost, "guard": guard_note}
+                extra["solved_ahead"] = ahead_record
+                previous = None if stage.relaxed else prev_tight
+                change = _change(solution, previous)
+                rec = _mesh_record(k, n_int, solution, check, change, stage.relaxed, None, extra)
+                if second is not None:
+                    # the first answer does not wait for the second start; it is replaced if
+                    # the second start's is better
+                    hooks.solved(k, solution, rec)
+                    t_main = solution.stats["t_build"] + solution.stats["t_solve"] + t_lost
+                    other = second.result(hung_s=max(HUNG_MIN_S, HUNG_FACTOR * t_main))
+                    chosen, check, robust = _better_start(
+                        hooks, solution, check, other, stage.ocp, mesh, settings, callback
+                    )
+                    change = _change(chosen, previous)
+                    rec = _mesh_record(
+                        k, n_int, chosen, check, change, stage.relaxed, robust, extra
+                    )
+                    if chosen is not solution:
+                        hooks.solved(k, chosen, rec)
+                    solution = chosen
+                else:
+                    hooks.solved(k, solution, rec)
+            finally:
+                if second is not None:
+                    second.kill()
+            if ahead is not None and k == 0:
+                ahead.begin()  # a first mesh that never iterated has not forked it yet
+            records.append(rec)
+            st = solution.stats
+            accurate = (
+                not stage.relaxed and solution.accuracy["max_defect"] <= settings.defect_tol
+                if by_error
+                else change is not None and change < settings.objective_rtol
+            )
+            if (
+                accurate
+                and check.path_error <= settings.path_tol
+                and st["success"]
+                and not check.flagged
+            ):
+                converged = True
+                reason = hooks.error_reason if by_error else hooks.converged_reason
+                break
+            if by_error:
+                next_mesh = _next_mesh(solution, settings, hooks)
+            prev = solution
+            if not stage.relaxed:
+                prev_tight = solution
+    finally:
+        if ahead is not None:
+            ahead.kill()
     solution.convergence = {
         "converged": converged,
         "reason": reason,
@@ -478,6 +507,84 @@ class SecondStart:
             self.call.kill()
 
 
+class SolveAhead:
+    """The finest mesh of a doubling sequence solved from its stored start in a forked child
+    while this process solves the coarser meshes (module docstring, "Solved ahead"). Forked
+    at the first mesh's first iteration, once its compiled objects are in the cache."""
+
+    def __init__(
+        self, hooks: RefinementHooks, settings: RefinementSettings, saved: dict | None
+    ) -> None:
+        self.hooks, self.settings, self.saved = hooks, settings, saved
+        self.k = settings.n_meshes - 1  # the mesh it solves
+        self.call: ForkedCall | None = None
+        self.last: IterationInfo | None = None  # this process's last progress report
+
+    @staticmethod
+    def applies(settings: RefinementSettings) -> bool:
+        """Whether a sequence with a stored start on its first mesh solves its finest ahead."""
+        doubling = settings.refinement == "doubling"
+        return settings.solve_ahead and doubling and settings.n_meshes > 1
+
+    def begin(self) -> None:
+        if self.call is None:
+            self.call = ForkedCall(self._solve)
+
+    def around(self, callback: ProgressCallback | None) -> ProgressCallback:
+        """`callback` of a coarser mesh; forks the child at the first report."""
+
+        def cb(info: IterationInfo):
+            self.begin()
+            self.last = info
+            return callback(info) if callback is not None else None
+
+        return cb
+
+    def _solve(self) -> dict | None:
+        """The child: the finest mesh's problem from its stored start; None without one."""
+        k, hooks, settings = self.k, self.hooks, self.settings
+        stage = hooks.stage(relax=False)
+        mesh = hooks.mesh(settings.mesh * 2**k)
+        start = hooks.start(k, stage.ocp, mesh, None)
+        if start is None or start.nlp is None:
+            return None
+        sol, _, _ = _solve_guarded(stage.ocp, mesh, start, settings, None, k, self.saved)
+        return {
+            "success": bool(sol.success),
+            "status": sol.stats["status"],
+            "iterations": sol.stats["iterations"],
+            "t": sol.stats["t_build"] + sol.stats["t_solve"],
+            "nlp": sol._nlp if sol.success else None,
+        }
+
+    def start_of_mesh(
+        self, start: Guess | None, callback: ProgressCallback | None
+    ) -> tuple[Guess | None, dict]:
+        """(start, record) of the finest mesh once the child has ended: its answer when it has
+        one, else `start`. Meanwhile the last progress report is repeated every WAIT_POLL_S;
+        a cancel there raises Cancelled (the caller kills the child)."""
+        self.begin()
+        t = time.perf_counter()
+        while not self.call.wait(WAIT_POLL_S):
+            if callback is not None and self.last is not None and callback(self.last) is False:
+                raise Cancelled("cancelled while waiting for the mesh solved ahead")
+        record = {"t_wait": time.perf_counter() - t, "used": False}
+        try:
+            out = self.call.result()
+        except RuntimeError as exc:  # the child failed (its exception, or it died)
+            return start, {**record, "reason": f"failed: {exc}"}
+        if out is None:
+            return start, {**record, "reason": "no stored start for this mesh"}
+        record.update(iterations=out["iterations"], t=out["t"], status=out["status"])
+        if out["nlp"] is None:
+            return start, {**record, "reason": f"IPOPT: {out['status']}"}
+        return Guess(nlp=out["nlp"]), {**record, "used": True, "reason": None}
+
+    def kill(self) -> None:
+        if self.call is not None:
+            self.call.kill()
+
+
 def _better_start(
     hooks: RefinementHooks,
     solution: Solution,
@@ -549,6 +656,7 @@ def _mesh_record(
         "guard": extra["guard"],
         "relaxed": relaxed,
         "second_start": robust,
+        "solved_ahead": extra.get("solved_ahead"),  # SolveAhead.start_of_mesh
     }
 
 
@@ -603,6 +711,7 @@ __all__ = [
     "MeshCheck",
     "RefinementHooks",
     "RefinementSettings",
+    "SolveAhead",
     "Stage",
     "ipopt_options",
     "solve_refined",

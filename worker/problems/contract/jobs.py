@@ -43,9 +43,9 @@ MAX_SWEEP_POINTS = 200
 class SweepSettings(Contract):
     """One job fanned out over a grid of settings: every point of the Cartesian product of
     `grid` is `base` with the point's values, run as a job of `kind`. A simulation point runs
-    without the second start (`solver.second_start` false unless base or grid sets it): the
-    points already keep every worker core busy, and each starts from its solved neighbours
-    in the team's solution store."""
+    without the second core (`solver.second_start` and `solve_ahead` false unless base or
+    grid sets them): the points already keep every worker core busy, and each starts from its
+    solved neighbours in the team's solution store."""
 
     kind: str = Field(description="job kind of every grid point", examples=["standing-start"])
     base: dict[str, Any] = Field(
@@ -89,7 +89,8 @@ class SweepSettings(Contract):
         for point in self.points():
             child = copy.deepcopy(self.base)
             if self.kind in SIMULATIONS:  # the points run side by side on the workers' cores
-                child.setdefault("solver", {}).setdefault("second_start", False)
+                for core_use in ("second_start", "solve_ahead"):
+                    child.setdefault("solver", {}).setdefault(core_use, False)
             for path, value in point.items():
                 _set(child, path, value)
             out.append((point, JOB_KINDS[self.kind].model_validate(child)))

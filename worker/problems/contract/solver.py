@@ -71,6 +71,11 @@ class SolverSettings(Contract):
         description="solve the first mesh a second time from a perturbed guess on the second "
         "core and refine the better answer; the result reports both (robustness)",
     )
+    solve_ahead: bool = Field(
+        True,
+        description="when the first mesh starts from a stored solution, solve the finest mesh "
+        "from its own stored start on the second core meanwhile (doubling refinement)",
+    )
     refinement: Literal["error", "doubling"] = Field(
         "doubling",
         description="error: a mesh is accepted when its largest relative local error is <= "
