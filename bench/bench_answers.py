@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -100,6 +101,7 @@ def job(
                 m["iterations"],
                 round(m["t_build"] + m["t_solve"], 1),
                 (m.get("warm_start") or {}).get("distance"),
+                (m.get("solved_ahead") or {}).get("iterations"),
             )
             for m in conv["meshes"]
         ],
@@ -117,7 +119,7 @@ def show(label: str, r: dict, ref: dict | None = None) -> None:
     print(
         f"{label:<46} first {first_s}  result {r['t_total']:6.1f} s  obj {r['objective']:9.4f}"
         f"  converged {r['converged']!s:<5} flagged {r['flagged']!s:<5}"
-        f"  meshes (N, it, s, warm distance) {r['meshes']}{ratio}",
+        f"  meshes (N, it, s, warm distance, it ahead) {r['meshes']}{ratio}",
         flush=True,
     )
 
@@ -140,8 +142,9 @@ COLD = {"solver": {"warm_start_store": False}}
 
 def predictive(args) -> None:
     """The default athlete on an empty cache and team store (the shipped library holds its
-    meshes: distance 0); a new athlete with the default athlete's result in the team's store;
-    the same new athlete with an empty team store (the library's default athlete is its
+    meshes: distance 0); a new athlete with the default athlete's result in the team's store,
+    with its meshes solved in turn (`solve_ahead` off, the way before the finest mesh was
+    solved ahead on the second core) and as by default; the same new athlete with an empty team store (the library's default athlete is its
     neighbour) and with no stored start at all (cold); with MKL installed, the last two
     with PARDISO on the refined meshes."""
     kind, base = "ergometer-predictive", {}
@@ -152,7 +155,11 @@ def predictive(args) -> None:
         team = tmp / "store-team"
         r0 = job(ROOT, kind, base, tmp / "jit", team)
         show("new: default athlete, empty cache and team store", r0)
+        in_turn = {**new, "solver": {"solve_ahead": False}}
         runs = {
+            "new athlete, team's neighbour, meshes in turn": job(
+                ROOT, kind, in_turn, tmp / "jit", shutil.copytree(team, tmp / "team-in-turn")
+            ),
             "new athlete, team's stored neighbour": job(ROOT, kind, new, tmp / "jit", team),
             "new athlete, empty team store (library)": job(
                 ROOT, kind, new, tmp / "jit", tmp / "s2"
@@ -203,7 +210,8 @@ def tracking(args) -> None:
 def standing(args) -> None:
     """The default athlete on an empty cache and team store (an install's first job: the
     shipped library holds its solved meshes); a new athlete within 3 % with an empty team
-    store (the library's default athlete is its neighbour); the same new athlete with no
+    store (the library's default athlete is its neighbour), its meshes solved in turn
+    (`solve_ahead` off) and as by default; the same new athlete with no
     stored start at all (warm_start_store off: today's cold solve), as the ratio's
     reference. With --old, the old checkout's default athlete on its own empty cache."""
     kind = "standing-start"
@@ -213,6 +221,9 @@ def standing(args) -> None:
         tmp = Path(tmp)
         r0 = job(ROOT, kind, {}, tmp / "jit", tmp / "store")
         show("new: default athlete, empty cache and team store", r0)
+        in_turn = {**new, "solver": {"solve_ahead": False}}
+        r2 = job(ROOT, kind, in_turn, tmp / "jit", tmp / "store-in-turn")
+        show("new athlete, cached objects, library neighbour, meshes in turn", r2)
         r1 = job(ROOT, kind, new, tmp / "jit", tmp / "store-new")
         ref = job(ROOT, kind, cold, tmp / "jit", None)
         show("new athlete, cached objects, no stored start (cold)", ref)
