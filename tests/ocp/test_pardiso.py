@@ -1,6 +1,6 @@
 """MKL PARDISO through IPOPT's runtime PARDISO interface (worker/ocp/pardiso.py): chosen only
-by the worker's configuration, never on the first mesh, MUMPS whenever it is unavailable; and,
-where MKL is installed, the same optimum as MUMPS."""
+by the worker's configuration, on the first mesh only for a problem with one natural start,
+MUMPS whenever it is unavailable; and, where MKL is installed, the same optimum as MUMPS."""
 
 from __future__ import annotations
 
@@ -30,6 +30,24 @@ def test_no_mkl_means_mumps(monkeypatch, tmp_path):
     monkeypatch.setenv(pardiso.MKL_ENV, str(tmp_path / "libmkl_rt.so.missing"))
     assert pardiso.pardiso_library() is None
     assert pardiso.linear_solver(1) == "mumps"
+    assert pardiso.linear_solver(0, first_mesh_too=True) == "mumps"
+
+
+def test_only_a_problem_with_one_natural_start_may_solve_its_first_mesh_with_pardiso():
+    """The sprints' first mesh picks one of many optima (their second start says how far
+    apart): it stays on MUMPS; a tracking fit starts from its trial."""
+    from worker.problems.entry import PROBLEMS, settings_for
+    from worker.problems.runner import ProblemHooks
+
+    one_start = {
+        kind: ProblemHooks(PROBLEMS[kind], settings_for(kind, {}), None, None).one_start
+        for kind in ("ergometer-predictive", "standing-start", "ergometer-tracking")
+    }
+    assert one_start == {
+        "ergometer-predictive": False,
+        "standing-start": False,
+        "ergometer-tracking": True,
+    }
 
 
 @pytest.mark.skipif(pardiso.find_mkl() is None, reason="MKL (pip install --no-deps mkl) absent")
@@ -40,6 +58,7 @@ def test_pardiso_refines_to_the_optimum_mumps_finds(monkeypatch):
     ref = run(ep.PROBLEM, s)
     monkeypatch.setenv(pardiso.SOLVER_ENV, "pardiso")
     assert pardiso.linear_solver(0) == "mumps" and pardiso.linear_solver(1) == "pardiso"
+    assert pardiso.linear_solver(0, first_mesh_too=True) == "pardiso"
     got = run(ep.PROBLEM, s)
     assert got.summary["success"] and got.convergence["converged"]
     assert got.summary["objective"] == pytest.approx(ref.summary["objective"], rel=1e-4)

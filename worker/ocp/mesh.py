@@ -147,6 +147,10 @@ class RefinementHooks:
     )
     error_reason = "local error and path violation within tolerance"
 
+    # one natural start (no second start): the first mesh's linear solver cannot pick another
+    # optimum, so it may be PARDISO too (worker/ocp/pardiso.py)
+    one_start = False
+
     def __init__(self, ocp: OCP | None = None, guess: Guess | None = None) -> None:
         self.ocp, self.guess = ocp, guess
 
@@ -225,12 +229,15 @@ class DualBlowupGuard:
         return both
 
 
-def ipopt_options(settings: RefinementSettings, mesh_index: int) -> IpoptOptions:
+def ipopt_options(
+    settings: RefinementSettings, mesh_index: int, one_start: bool = False
+) -> IpoptOptions:
     """IPOPT options of mesh `mesh_index`; the later meshes are warm-started
-    (settings.warm_mu_init) and may use another linear solver (worker/ocp/pardiso.py)."""
+    (settings.warm_mu_init) and may use another linear solver (worker/ocp/pardiso.py), as
+    may the first of a problem with one natural start (`RefinementHooks.one_start`)."""
     warm = mesh_index > 0
     return IpoptOptions(
-        linear_solver=linear_solver(mesh_index),
+        linear_solver=linear_solver(mesh_index, one_start),
         tol=settings.tol,
         constr_viol_tol=settings.constr_viol_tol,
         max_iter=settings.max_iter,
@@ -292,7 +299,14 @@ def solve_refined(
                 mesh_callback = ahead.around(callback)
             try:
                 solution, guard_note, t_lost = _solve_guarded(
-                    stage.ocp, mesh, start, settings, mesh_callback, k, saved_settings
+                    stage.ocp,
+                    mesh,
+                    start,
+                    settings,
+                    mesh_callback,
+                    k,
+                    saved_settings,
+                    hooks.one_start,
                 )
                 if solution.stats["cancelled"]:
                     n_it = solution.stats["iterations"]
@@ -668,11 +682,13 @@ def _solve_guarded(
     callback: ProgressCallback | None,
     k: int,
     saved_settings: dict | None,
+    one_start: bool = False,
 ) -> tuple[Solution, str | None, float]:
     """Solve one mesh under the dual blow-up guard: (solution, note, seconds lost). A tripped
     guard re-solves from the same start with ipopt mu_max = settings.guard_mu_max. Not applied
-    from the start because it changes the iteration path of healthy solves (ocp README)."""
-    opts = ipopt_options(settings, k)
+    from the start because it changes the iteration path of healthy solves (ocp README).
+    one_start: the problem has one natural start (`ipopt_options`)."""
+    opts = ipopt_options(settings, k, one_start)
     if start is not None and start.nlp is not None:  # a stored solution with its multipliers
         opts = replace(opts, warm_start=True)
     common: dict = {

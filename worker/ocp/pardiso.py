@@ -11,7 +11,11 @@ Choice (worker configuration, never a request's: `solver.ipopt_extra` refuses li
 options): $STARTLAB_LINEAR_SOLVER = "mumps" (default) or "pardiso". With "pardiso" the first
 mesh of a refinement sequence still uses MUMPS and the later ones PARDISO: measured on the
 5.5 s ergometer (issue 16) MUMPS-then-PARDISO reached MUMPS's optimum in 42 s instead of 73 s,
-PARDISO everywhere another optimum. `pardiso_repeated_perturbation_means_singular` is on
+PARDISO everywhere another optimum: on a problem with many optima the first mesh picks one.
+A problem with one natural start (no second start: a tracking fit starts from its trial)
+uses PARDISO on its first mesh too: the synthetic 5.5 s tracking fit (2026-12-25) reached
+MUMPS's fit (objective within 3e-9 relative, the same inertia) in 141 s against 258 s, its
+first answer in 64 s against 107 s. `pardiso_repeated_perturbation_means_singular` is on
 (without it the 100/200-interval meshes did not converge). When MKL or a C compiler is
 missing the solver stays MUMPS and the reason is logged once.
 """
@@ -71,13 +75,15 @@ def pardiso_library() -> Path | None:
     return out
 
 
-def linear_solver(mesh_index: int) -> str:
-    """The linear solver of mesh `mesh_index` (module docstring)."""
+def linear_solver(mesh_index: int, first_mesh_too: bool = False) -> str:
+    """The linear solver of mesh `mesh_index` (module docstring); `first_mesh_too`: the
+    problem has one natural start, so PARDISO may solve its first mesh as well."""
     wanted = os.environ.get(SOLVER_ENV, "mumps").strip().lower()
     if wanted not in ("mumps", "pardiso"):
         log.warning("%s=%r is not mumps or pardiso; using MUMPS", SOLVER_ENV, wanted)
         return "mumps"
-    if wanted == "pardiso" and mesh_index > 0 and pardiso_library() is not None:
+    later = mesh_index > 0 or first_mesh_too
+    if wanted == "pardiso" and later and pardiso_library() is not None:
         return "pardiso"
     return "mumps"
 

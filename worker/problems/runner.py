@@ -161,6 +161,7 @@ class ProblemHooks(RefinementHooks):
         self.built: BuiltProblem | None = None
         self.audit: dict | None = None
         self.store, self.preliminary = store, preliminary
+        self.one_start = problem.second_start is None  # e.g. a tracking fit: its trial
         raw = settings.to_dict()
         self.features, self.structure = features(raw), structure(raw)
         self.warm: dict | None = None  # the current mesh's stored start, for its record
