@@ -69,7 +69,7 @@ def test_a_partial_solver_keeps_the_problems_own_solver_defaults():
     assert (sprint.solver.mesh, sprint.solver.second_start) == (50, False)
     trial = {k: [0.05 * i for i in range(12)] for k in ("t", *SIGNALS)}
     fit = settings_for("ergometer-tracking", {"trial": trial, "solver": {"max_meshes": 2}})
-    assert (fit.solver.refinement, fit.solver.max_meshes) == ("error", 2)
+    assert (fit.solver.refinement, fit.solver.max_meshes, fit.solver.threads) == ("error", 2, 2)
     asked = settings_for("standing-start", {"solver": {"mesh": 100, "refinement": "error"}})
     assert (asked.solver.mesh, asked.solver.max_meshes, asked.solver.refinement) == (
         100,

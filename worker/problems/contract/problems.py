@@ -258,9 +258,12 @@ class ErgometerTrackingSettings(_Simulation):
     continuation_loop_tol: float | None = CONTINUATION_LOOP_TOL
     # error refinement: a tracking fit's misfit is near zero, so the doubling rule's 0.1 %
     # objective change was never met (100 -> 200 -> 400, not converged); the local error
-    # accepts the refined mesh on its own (README, "Answers in seconds": measured)
+    # accepts the refined mesh on its own (README, "Answers in seconds": measured). Two
+    # threads: a fit has no second start, so the second core evaluates half the intervals;
+    # synthetic 5.5 s fit (2026-12-25): 258 -> 204 s, first answer 107 -> 76 s, the same
+    # iterations and objective to the last digit
     solver: SolverSettings = Field(
-        default_factory=lambda: SolverSettings(mesh=100, refinement="error")
+        default_factory=lambda: SolverSettings(mesh=100, refinement="error", threads=2)
     )
 
     @model_validator(mode="after")
