@@ -20,11 +20,28 @@ SLOW_S = 6.0
 SAME = ("objectives", "ok", "chosen", "stopped", "stop_reason", "iterations_second", "spread")
 
 
-def settings(max_meshes: int = 1) -> ErgometerPredictiveSettings:
-    """The CI case of d4f27b8: on this mesh the second start's answer is the better one (its
-    child takes ~43 iterations, the main solve ~31)."""
-    solver = SolverSettings(mesh=15, max_meshes=max_meshes, jit=False)
-    return ErgometerPredictiveSettings(duration=1.0, guess_final_angle=4.0, solver=solver)
+def settings(
+    max_meshes: int = 1, mesh: int = 15, final_angle: float = 4.0
+) -> ErgometerPredictiveSettings:
+    """A 1 s sprint on a coarse mesh (the child takes ~30-45 iterations)."""
+    solver = SolverSettings(mesh=mesh, max_meshes=max_meshes, jit=False)
+    return ErgometerPredictiveSettings(duration=1.0, guess_final_angle=final_angle, solver=solver)
+
+
+# Cases where the two starts end within ~1e-7 of each other: which one is better depends on
+# the machine's floating point (mesh 15 on the CI machine of d4f27b8, mesh 14 / 20 / 10 on
+# another of the same kind, 2026-12-25), so the test takes the first that replaces.
+REPLACING_CASES = [(15, 4.0), (14, 4.0), (20, 3.5), (10, 4.0), (16, 3.5), (12, 3.5)]
+
+
+def replacing_case():
+    """(settings, result) of the first case whose second start's answer is kept."""
+    for mesh, angle in REPLACING_CASES:
+        s = settings(mesh=mesh, final_angle=angle)
+        pr = run(ep.PROBLEM, s)
+        if pr.summary["robustness"]["chosen"] == 1:
+            return s, pr
+    pytest.fail(f"the second start's answer was kept in none of {REPLACING_CASES}")
 
 
 def slow_child(monkeypatch, seconds: float) -> None:
@@ -61,11 +78,10 @@ def assert_same_answer(a, b) -> None:
 
 
 def test_a_slow_second_start_gives_the_same_answer(monkeypatch):
-    a = run(ep.PROBLEM, settings())
+    s, a = replacing_case()  # the case exercises the replacement
     slow_child(monkeypatch, SLOW_S)
-    b = run(ep.PROBLEM, settings())
+    b = run(ep.PROBLEM, s)
     assert_same_answer(a, b)
-    assert a.summary["robustness"]["chosen"] == 1  # the case exercises the replacement
     assert not b.summary["robustness"]["stopped"]
 
 
