@@ -144,9 +144,9 @@ def predictive(args) -> None:
     """The default athlete on an empty cache and team store (the shipped library holds its
     meshes: distance 0); a new athlete with the default athlete's result in the team's store,
     with its meshes solved in turn (`solve_ahead` off, the way before the finest mesh was
-    solved ahead on the second core) and as by default; the same new athlete with an empty team store (the library's default athlete is its
-    neighbour) and with no stored start at all (cold); with MKL installed, the last two
-    with PARDISO on the refined meshes."""
+    solved ahead on the second core) and as by default; the same new athlete with an empty
+    team store (the library's default athlete is its neighbour) and with no stored start at
+    all (cold); with MKL installed, the last two with PARDISO on the refined meshes."""
     kind, base = "ergometer-predictive", {}
     new = {"athlete": NEW_ATHLETE}
     cold = {**new, **COLD}
