@@ -12,7 +12,7 @@ from worker.ocp import Cancelled
 from worker.ocp import mesh as mesh_module
 from worker.problems import ErgometerPredictiveSettings, SolverSettings, run
 from worker.problems import ergometer_predictive as ep
-from worker.proc import ForkedCall, pid_alive
+from worker.proc import pid_alive
 
 # longer than the old wait for the second start (max(main solve, 5 s)) and than the main solve
 SLOW_S = 6.0
@@ -55,19 +55,6 @@ def slow_child(monkeypatch, seconds: float) -> None:
     monkeypatch.setattr(mesh_module.SecondStart, "_solve", slow)
 
 
-def children(monkeypatch) -> list[ForkedCall]:
-    """The second starts' forked calls, as they are made."""
-    made: list[ForkedCall] = []
-
-    class Recorded(ForkedCall):
-        def __init__(self, fn) -> None:
-            super().__init__(fn)
-            made.append(self)
-
-    monkeypatch.setattr(mesh_module, "ForkedCall", Recorded)
-    return made
-
-
 def assert_same_answer(a, b) -> None:
     ra, rb = a.summary["robustness"], b.summary["robustness"]
     assert {k: ra.get(k) for k in SAME} == {k: rb.get(k) for k in SAME}
@@ -100,10 +87,10 @@ def test_the_child_over_its_iteration_bound_is_stopped_the_same_way_fast_or_slow
     assert_same_answer(a, b)
 
 
-def test_a_hung_child_is_stopped_and_reported(monkeypatch):
+def test_a_hung_child_is_stopped_and_reported(monkeypatch, forked_calls):
     monkeypatch.setattr(mesh_module, "HUNG_MIN_S", 1.0)
     monkeypatch.setattr(mesh_module, "HUNG_FACTOR", 0.0)
-    made = children(monkeypatch)
+    made = forked_calls
     slow_child(monkeypatch, 60.0)
     t = time.perf_counter()
     pr = run(ep.PROBLEM, settings())
@@ -115,8 +102,8 @@ def test_a_hung_child_is_stopped_and_reported(monkeypatch):
     assert made and not pid_alive(made[0].pid)
 
 
-def test_a_cancel_while_waiting_for_the_child_stops_both_within_seconds(monkeypatch):
-    made = children(monkeypatch)
+def test_a_cancel_while_waiting_for_the_child_stops_both_within_seconds(monkeypatch, forked_calls):
+    made = forked_calls
     slow_child(monkeypatch, 60.0)
     announced: list[float] = []  # when the first mesh's answer was announced
 

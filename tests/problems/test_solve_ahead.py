@@ -14,7 +14,7 @@ from worker.ocp import mesh as mesh_module
 from worker.problems import ErgometerPredictiveSettings, SolverSettings, run
 from worker.problems import ergometer_predictive as ep
 from worker.problems.store import SolutionStore
-from worker.proc import ForkedCall, pid_alive
+from worker.proc import pid_alive
 
 NEIGHBOUR = {"height_m": 1.80, "mass_kg": 80.0}
 ATHLETE = {"height_m": 1.81, "mass_kg": 81.5}  # within the store's 10 %
@@ -108,15 +108,10 @@ def test_a_child_that_fails_leaves_the_mesh_to_the_job(team_store, tmp_path, mon
     assert pr.result.success
 
 
-def test_a_cancel_while_waiting_for_the_child_stops_both(team_store, tmp_path, monkeypatch):
-    made: list[ForkedCall] = []
-
-    class Recorded(ForkedCall):
-        def __init__(self, fn) -> None:
-            super().__init__(fn)
-            made.append(self)
-
-    monkeypatch.setattr(mesh_module, "ForkedCall", Recorded)
+def test_a_cancel_while_waiting_for_the_child_stops_both(
+    team_store, tmp_path, monkeypatch, forked_calls
+):
+    made = forked_calls
     slow_child(monkeypatch, 60.0)
     seen: list[tuple] = []
 
