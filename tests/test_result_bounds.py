@@ -220,3 +220,28 @@ def test_the_notice_words_each_bound_and_leaves_efforts_to_a_note():
     ]
     assert bound_notices({"bounds_active": []}) == {"limits": [], "effort": []}
     assert bound_notices({}) == {"limits": [], "effort": []}  # solved before bounds were kept
+
+
+def test_the_convergence_table_counts_the_iterations_solved_ahead(
+    solved, client, coach, deployment, app, tmp_path
+):
+    """A mesh solved ahead on the second core (worker/ocp/mesh.py): the job's own iterations
+    there are its short re-solve, so the table adds the child's."""
+    from fastapi.testclient import TestClient
+
+    summary, _, folder = solved
+    copy = shutil.copytree(
+        folder, tmp_path / "result", ignore=shutil.ignore_patterns("preliminary")
+    )
+    meta = json.loads((copy / "problem.json").read_text())
+    ahead = {"used": True, "iterations": 148, "t": 30.1, "t_wait": 12.0, "reason": None}
+    meta["convergence"]["meshes"][-1]["solved_ahead"] = ahead
+    (copy / "problem.json").write_text(json.dumps(meta))
+    job_id = _stored_job(deployment, coach, summary, copy)
+
+    browser = TestClient(app)
+    r = browser.post("/login", data={"email": coach.email, "password": coach.password})
+    assert r.status_code in (200, 303), r.text
+    page = browser.get(f"/results/{job_id}").text
+    assert page.count("solved ahead on the second core") == 1
+    assert "+ 148 solved ahead on the second core (30.1 s)" in page
