@@ -26,6 +26,7 @@ settings = get_settings()
 settings.check()
 celery_app = make_celery(settings)
 _reaper_stop = threading.Event()
+_warmups: list[subprocess.Popen] = []  # the background compile (_warm_up_compiled_code)
 DB_RETRY_S = 2.0
 
 
@@ -102,13 +103,22 @@ def _warm_up_compiled_code() -> None:
 
     if os.environ.get("STARTLAB_JIT_WARMUP", "1") == "0" or not jit_enabled():
         return
+    from worker.proc import die_with_parent
+
+    def niced_and_bound() -> None:  # before exec, no threads in between
+        os.nice(19)
+        # its own session (a signal to the worker's group does not interrupt a compile), so
+        # it must end with the worker itself: found left compiling after `startlab up` stopped
+        die_with_parent()
+
     proc = subprocess.Popen(
         [sys.executable, "-m", "worker.problems.warmup"],
-        preexec_fn=lambda: os.nice(19),  # noqa: PLW1509 - before exec, no threads in between
+        preexec_fn=niced_and_bound,  # noqa: PLW1509
         start_new_session=True,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
+    _warmups.append(proc)
     # reaped when it ends (no zombie under the worker)
     threading.Thread(target=proc.wait, name="startlab-warmup", daemon=True).start()
 
@@ -116,3 +126,6 @@ def _warm_up_compiled_code() -> None:
 @worker_shutdown.connect
 def _stop_reaper(**_: object) -> None:
     _reaper_stop.set()
+    for proc in _warmups:  # a warm-up still compiling ends with the worker
+        if proc.poll() is None:
+            proc.terminate()

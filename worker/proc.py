@@ -11,6 +11,15 @@ import select
 import signal
 from collections.abc import Callable
 
+PR_SET_PDEATHSIG = 1
+
+
+def die_with_parent(sig: int = signal.SIGTERM) -> None:
+    """Ask the kernel to send `sig` to this process when its parent (thread) ends; for a
+    child between fork and exec, or a forked child itself. Linux only (else nothing)."""
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, sig)
+
 
 def pid_alive(pid: int) -> bool:
     """True if a process with this pid exists (also when it belongs to another user)."""
@@ -36,8 +45,7 @@ class ForkedCall:
         if self.pid == 0:  # the child: never returns
             os.close(read)
             try:
-                with contextlib.suppress(OSError):
-                    ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)
+                die_with_parent(signal.SIGKILL)
                 data = pickle.dumps(("ok", fn()))
             except BaseException as exc:  # noqa: BLE001 - reported to the parent
                 data = pickle.dumps(("error", f"{type(exc).__name__}: {exc}"))

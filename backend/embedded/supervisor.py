@@ -9,7 +9,6 @@ are detected by pid liveness and removed on the next start.
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import os
 import signal
 import socket
@@ -26,14 +25,8 @@ from backend.db.migrate import upgrade
 from backend.embedded.demo import read_demo_credentials, seed_demo_if_empty, send_demo_jobs
 from backend.embedded.redis import redis_command, wait_until_ready
 from backend.settings import Settings
+from worker.proc import die_with_parent as _die_with_parent
 from worker.proc import pid_alive as _pid_alive
-
-PR_SET_PDEATHSIG = 1
-
-
-def _die_with_parent() -> None:  # runs in the child between fork and exec
-    with contextlib.suppress(OSError):
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
 
 
 class StartupError(RuntimeError):
