@@ -20,6 +20,7 @@ from celery.signals import worker_process_init, worker_ready, worker_shutdown  #
 
 from backend.settings import get_settings  # noqa: E402
 from backend.taskqueue import RUN_JOB_TASK, make_celery, send_job  # noqa: E402
+from worker.proc import die_with_parent  # noqa: E402
 
 log = logging.getLogger(__name__)
 settings = get_settings()
@@ -103,7 +104,6 @@ def _warm_up_compiled_code() -> None:
 
     if os.environ.get("STARTLAB_JIT_WARMUP", "1") == "0" or not jit_enabled():
         return
-    from worker.proc import die_with_parent
 
     def niced_and_bound() -> None:  # before exec, no threads in between
         os.nice(19)

@@ -487,15 +487,10 @@ class SecondStart:
             max(SECOND_START_ITER_FACTOR * self.main_iterations, SECOND_START_MIN_ITER),
         )
         self.shared[0] = bound
-        t = time.perf_counter()
-        callback, last = self.callback, self.last
-        while not self.call.wait(WAIT_POLL_S):
-            if callback is not None and last is not None and callback(last) is False:
-                raise Cancelled("cancelled while waiting for the second start")
-            if time.perf_counter() - t > hung_s:
-                self.call.kill()
-                why = f"no answer {hung_s:.0f} s (wall time) after the main solve: hung"
-                return self._stopped(bound, why)
+        if not _wait_reporting(self.call, self.callback, self.last, "the second start", hung_s):
+            self.call.kill()
+            why = f"no answer {hung_s:.0f} s (wall time) after the main solve: hung"
+            return self._stopped(bound, why)
         try:
             out: dict = self.call.result()  # type: ignore[assignment]
         except RuntimeError as exc:  # the child failed (its exception, or it died)
@@ -564,7 +559,6 @@ class SolveAhead:
             return None
         sol, _, _ = _solve_guarded(stage.ocp, mesh, start, settings, None, k, self.saved)
         return {
-            "success": bool(sol.success),
             "status": sol.stats["status"],
             "iterations": sol.stats["iterations"],
             "t": sol.stats["t_build"] + sol.stats["t_solve"],
@@ -579,9 +573,7 @@ class SolveAhead:
         a cancel there raises Cancelled (the caller kills the child)."""
         self.begin()
         t = time.perf_counter()
-        while not self.call.wait(WAIT_POLL_S):
-            if callback is not None and self.last is not None and callback(self.last) is False:
-                raise Cancelled("cancelled while waiting for the mesh solved ahead")
+        _wait_reporting(self.call, callback, self.last, "the mesh solved ahead")
         record = {"t_wait": time.perf_counter() - t, "used": False}
         try:
             out = self.call.result()
@@ -597,6 +589,24 @@ class SolveAhead:
     def kill(self) -> None:
         if self.call is not None:
             self.call.kill()
+
+
+def _wait_reporting(
+    call: ForkedCall,
+    callback: ProgressCallback | None,
+    last: IterationInfo | None,
+    what: str,
+    hung_s: float | None = None,
+) -> bool:
+    """Wait for a forked child, repeating the last progress report every WAIT_POLL_S (a
+    cancel there raises Cancelled); False if it has no answer after hung_s (None: no limit)."""
+    t = time.perf_counter()
+    while not call.wait(WAIT_POLL_S):
+        if callback is not None and last is not None and callback(last) is False:
+            raise Cancelled(f"cancelled while waiting for {what}")
+        if hung_s is not None and time.perf_counter() - t > hung_s:
+            return False
+    return True
 
 
 def _better_start(

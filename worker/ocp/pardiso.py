@@ -82,8 +82,8 @@ def linear_solver(mesh_index: int, first_mesh_too: bool = False) -> str:
     if wanted not in ("mumps", "pardiso"):
         log.warning("%s=%r is not mumps or pardiso; using MUMPS", SOLVER_ENV, wanted)
         return "mumps"
-    later = mesh_index > 0 or first_mesh_too
-    if wanted == "pardiso" and later and pardiso_library() is not None:
+    allowed = mesh_index > 0 or first_mesh_too
+    if wanted == "pardiso" and allowed and pardiso_library() is not None:
         return "pardiso"
     return "mumps"
 
