@@ -108,12 +108,14 @@ def job(
     }
 
 
-def show(label: str, r: dict, ref: dict | None = None) -> None:
+def show(label: str, r: dict, ref: dict | None = None, ref_name: str = "old") -> None:
+    """One job's line; with `ref`, the ratio of its result time to this job's (and, against
+    the old checkout, of its result time to this job's first answer)."""
     first = r["first"].get("t")
     ratio = ""
     if ref is not None:
-        ratio = f"  old/new: converged {ref['t_total'] / r['t_total']:.2f}x"
-        if first:
+        ratio = f"  {ref_name}/new: converged {ref['t_total'] / r['t_total']:.2f}x"
+        if first and ref_name == "old":
             ratio += f", first answer {ref['t_total'] / first:.1f}x"
     first_s = f"{first:6.1f} s" if first else "   (none)"
     print(
@@ -138,6 +140,8 @@ def old_pair(args, kind: str, first: dict, then: dict, tmp: Path, label1: str, l
 
 # no stored start: neither the team's nor the library's
 COLD = {"solver": {"warm_start_store": False}}
+# refined meshes from the last mesh's point alone (the way before multipliers were carried)
+POINT_ONLY = {"carry_multipliers": False}
 
 
 def predictive(args) -> None:
@@ -146,7 +150,9 @@ def predictive(args) -> None:
     with its meshes solved in turn (`solve_ahead` off, the way before the finest mesh was
     solved ahead on the second core) and as by default; the same new athlete with an empty
     team store (the library's default athlete is its neighbour) and with no stored start at
-    all (cold); with MKL installed, the last two with PARDISO on the refined meshes."""
+    all (cold), its refined meshes also from the last mesh's point alone (multipliers not
+    carried: the ratio's reference for carrying them); with MKL installed, the library and
+    cold jobs with PARDISO on the refined meshes."""
     kind, base = "ergometer-predictive", {}
     new = {"athlete": NEW_ATHLETE}
     cold = {**new, **COLD}
@@ -166,6 +172,9 @@ def predictive(args) -> None:
             ),
             "new athlete, no stored start (cold)": job(ROOT, kind, cold, tmp / "jit", None),
         }
+        point_only = {**new, "solver": {**COLD["solver"], **POINT_ONLY}}
+        carried_ref = job(ROOT, kind, point_only, tmp / "jit", None)
+        show("new: new athlete, cold, multipliers not carried", carried_ref)
         if find_mkl() is not None:
             runs["new athlete, library, MKL PARDISO"] = job(
                 ROOT, kind, new, tmp / "jit", tmp / "s3", **PARDISO
@@ -176,6 +185,12 @@ def predictive(args) -> None:
         ref = old_pair(args, kind, base, new, tmp, "default athlete", "new athlete (+2 cm, +2 kg)")
         for label, r in runs.items():
             show(f"new: {label}", r, ref)
+        show(
+            "new: new athlete, cold",
+            runs["new athlete, no stored start (cold)"],
+            carried_ref,
+            "not carried",
+        )
 
 
 def tracking(args) -> None:
@@ -204,7 +219,12 @@ def tracking(args) -> None:
             doubling = {**settings, "solver": {"refinement": "doubling"}}
             ref = job(ROOT, kind, doubling, tmp / "jit", tmp / "store3")
             show("new: tracking, cached objects, doubling rule", ref)
-        show("new: tracking, cached objects, empty store", r1, ref)
+        show(
+            "new: tracking, cached objects, empty store", r1, ref, "old" if args.old else "doubling"
+        )
+        point_only = job(ROOT, kind, {**settings, "solver": POINT_ONLY}, tmp / "jit", tmp / "s4")
+        show("new: tracking, cached objects, multipliers not carried", point_only)
+        show("new: tracking, cached objects", r1, point_only, "not carried")
 
 
 def standing(args) -> None:

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .carry import carried_multipliers
 from .interpolation import interpolate
 from .problem import OCP, Phase
 from .transcription import Transcription
@@ -34,6 +35,9 @@ class Guess:
     # A stored NLP solution {signature, w, lam_x, lam_g} (scaled, as IPOPT returned it) of an
     # NLP with the same layout (transcription.nlp_signature): used as is, bounds clipped.
     nlp: dict | None = None
+    # The scaled multipliers {nodes: breakpoints per phase, lam_x, lam_g} of the same OCP on a
+    # mesh the new one refines: carried onto the new layout (worker/ocp/carry.py).
+    coarser: dict | None = None
     # Exact continuous solution to sample (set by `from_solution`); takes precedence.
     sampler: object | None = None
 
@@ -93,6 +97,9 @@ def initial_vector(tr: Transcription, guess: Guess | None) -> tuple[np.ndarray, 
     lam = {}
     if guess.lam_x is not None and len(guess.lam_x) == tr.n_w and len(guess.lam_g) == len(tr.lbg):
         lam = {"lam_x0": guess.lam_x, "lam_g0": guess.lam_g}
+    elif guess.coarser is not None:
+        c = guess.coarser
+        lam = carried_multipliers(tr, c["nodes"], np.asarray(c["lam_x"]), np.asarray(c["lam_g"]))
     return w0, lam
 
 

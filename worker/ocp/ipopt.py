@@ -46,6 +46,10 @@ class IpoptOptions:
     max_cpu_time: float | None = None
     # Use supplied multipliers (same-mesh re-solve); IPOPT needs warm_start_init_point for it.
     warm_start: bool = False
+    # How far IPOPT pushes a warm start's point and multipliers off their bounds
+    # (warm_start_bound_push, warm_start_mult_bound_push): 1e-9 keeps a stored solution's
+    # active set; multipliers carried onto a refined mesh use CARRIED_PUSH (ocp README).
+    warm_start_push: float = 1e-9
     extra: dict = field(default_factory=dict)
 
     def casadi_options(self) -> dict:
@@ -69,8 +73,8 @@ class IpoptOptions:
         if self.warm_start:
             o.update(
                 warm_start_init_point="yes",
-                warm_start_bound_push=1e-9,
-                warm_start_mult_bound_push=1e-9,
+                warm_start_bound_push=self.warm_start_push,
+                warm_start_mult_bound_push=self.warm_start_push,
                 mu_init=self.mu_init if self.mu_init is not None else 1e-6,
             )
         o.update(self.extra)

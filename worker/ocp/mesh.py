@@ -3,7 +3,10 @@ stops depending on the mesh.
 
 Mesh sequence: `settings.mesh` intervals, then doubled, each mesh warm-started from the
 previous solution through the scheme's own interpolating polynomials (`Solution.to_guess`), up
-to `settings.max_meshes` meshes (one when `settings.refine` is off). A mesh is *relaxed* when
+to `settings.max_meshes` meshes (one when `settings.refine` is off). With
+`settings.carry_multipliers` its multipliers are mapped onto the new intervals too and IPOPT
+warm-starts from both (worker/ocp/carry.py); without, IPOPT computes its own first multipliers
+and pushes the point off its bounds. A mesh is *relaxed* when
 its problem uses a looser band than the final one (continuation, see `RefinementHooks.stage`);
 relaxed meshes warm-start the next one but are never compared for convergence.
 
@@ -56,6 +59,7 @@ import numpy as np
 
 from worker.proc import ForkedCall
 
+from .carry import CARRIED_PUSH, refines
 from .guess import Guess
 from .ipopt import Cancelled, IpoptOptions, IterationInfo, ProgressCallback
 from .pardiso import linear_solver
@@ -102,6 +106,7 @@ class RefinementSettings(Protocol):
     guard_mu_max: float
     second_start: bool
     solve_ahead: bool  # the finest mesh on the second core (docstring)
+    carry_multipliers: bool  # a refined mesh starts from the last one's multipliers too
     refinement: str  # "error": split intervals over defect_tol; "doubling": halve every one
     defect_tol: float  # accepted largest relative local error per interval (error refinement)
     max_intervals: int  # most intervals per phase a refined mesh may have
@@ -280,9 +285,11 @@ def solve_refined(
             mesh = next_mesh if next_mesh is not None else hooks.mesh(settings.mesh * 2**k)
             n_int = {ph.name: _n_intervals(mesh, ph.name) for ph in stage.ocp.phases}
             hooks.building(k, sum(n_int.values()))
-            start = hooks.start(
-                k, stage.ocp, mesh, stage.guess if prev is None else prev.to_guess()
-            )
+            previous_start = stage.guess
+            if prev is not None:
+                carry = settings.carry_multipliers and refines(prev.breakpoints, mesh)
+                previous_start = prev.to_guess(carry=carry)
+            start = hooks.start(k, stage.ocp, mesh, previous_start)
             stored = start is not None and start.nlp is not None
             second = None
             if k == 0 and settings.second_start and not stored:
@@ -315,6 +322,7 @@ def solve_refined(
 
                 extra = {"t_model": t_model, "t_lost": t_lost, "guard": guard_note}
                 extra["solved_ahead"] = ahead_record
+                extra["multipliers_carried"] = start is not None and start.coarser is not None
                 previous = None if stage.relaxed else prev_tight
                 change = _change(solution, previous)
                 rec = _mesh_record(k, n_int, solution, check, change, stage.relaxed, None, extra)
@@ -382,7 +390,7 @@ def _next_mesh(
     """Error refinement's next mesh: the intervals over tolerance split (local error over
     defect_tol, or what the problem adds), or every interval halved when none is (the mesh
     failed another check: loop error, a relaxed band)."""
-    nodes = {name: ph.mesh for name, ph in solution.phases.items()}
+    nodes = solution.breakpoints
     acc = solution.accuracy["per_phase"]
     over = {name: np.asarray(acc[name]["defect"]) / settings.defect_tol for name in nodes}
     for name, extra in (hooks.interval_errors(solution) or {}).items():
@@ -681,6 +689,7 @@ def _mesh_record(
         "relaxed": relaxed,
         "second_start": robust,
         "solved_ahead": extra.get("solved_ahead"),  # SolveAhead.start_of_mesh
+        "multipliers_carried": extra.get("multipliers_carried", False),
     }
 
 
@@ -701,6 +710,8 @@ def _solve_guarded(
     opts = ipopt_options(settings, k, one_start)
     if start is not None and start.nlp is not None:  # a stored solution with its multipliers
         opts = replace(opts, warm_start=True)
+    elif start is not None and start.coarser is not None:  # multipliers carried onto this mesh
+        opts = replace(opts, warm_start=True, warm_start_push=CARRIED_PUSH)
     common: dict = {
         "settings": saved_settings,
         "mesh_index": k,

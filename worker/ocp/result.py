@@ -96,6 +96,11 @@ class Solution:
         return self.phases[name] if name is not None else next(iter(self.phases.values()))
 
     @property
+    def breakpoints(self) -> dict[str, np.ndarray]:
+        """The mesh: each phase's breakpoints in normalised time."""
+        return {name: ph.mesh for name, ph in self.phases.items()}
+
+    @property
     def can_sample(self) -> bool:
         """True while the scheme's interpolating polynomials are in memory (not after load)."""
         return self._sampler is not None
@@ -109,13 +114,20 @@ class Solution:
             raise ValueError("sampling needs the in-memory Solution (interpolating polynomials)")
         return self._sampler(phase, np.asarray(tau, float))
 
-    def to_guess(self, with_duals: bool = False) -> Guess:
+    def to_guess(self, with_duals: bool = False, carry: bool = False) -> Guess:
         """Warm-start guess. In memory it samples the scheme's own polynomials (exact onto a
-        new mesh); after `load` it interpolates the stored points linearly. Duals only help on
-        the same mesh (see `Guess`)."""
+        new mesh); after `load` it interpolates the stored points linearly. with_duals: the
+        multipliers as they are (the same mesh, see `Guess`); carry: the multipliers to map
+        onto a mesh refining this one (in memory, worker/ocp/carry.py)."""
         g = Guess(p=dict(self.parameters))
         if self._sampler is not None:
             g.sampler = self._sampler
+            if carry and self._nlp is not None:
+                g.coarser = {
+                    "nodes": self.breakpoints,
+                    "lam_x": self._nlp["lam_x"],
+                    "lam_g": self._nlp["lam_g"],
+                }
         else:
             for name, ph in self.phases.items():
                 fr = ph.frame

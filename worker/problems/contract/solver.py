@@ -76,6 +76,11 @@ class SolverSettings(Contract):
         description="when the first mesh starts from a stored solution, solve the finest mesh "
         "from its own stored start on the second core meanwhile (doubling refinement)",
     )
+    carry_multipliers: bool = Field(
+        True,
+        description="start each refined mesh from the last mesh's multipliers too, mapped onto "
+        "the new intervals (IPOPT warm start), not from its point alone",
+    )
     refinement: Literal["error", "doubling"] = Field(
         "doubling",
         description="error: a mesh is accepted when its largest relative local error is <= "
