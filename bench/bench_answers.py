@@ -151,7 +151,8 @@ def predictive(args) -> None:
     solved ahead on the second core) and as by default; the same new athlete with an empty
     team store (the library's default athlete is its neighbour) and with no stored start at
     all (cold), its refined meshes also from the last mesh's point alone (multipliers not
-    carried: the ratio's reference for carrying them); with MKL installed, the library and
+    carried) and solved in turn after the second start (`solve_ahead` off), the references
+    of those two levers' ratios; with MKL installed, the library and
     cold jobs with PARDISO on the refined meshes."""
     kind, base = "ergometer-predictive", {}
     new = {"athlete": NEW_ATHLETE}
@@ -175,6 +176,9 @@ def predictive(args) -> None:
         point_only = {**new, "solver": {**COLD["solver"], **POINT_ONLY}}
         carried_ref = job(ROOT, kind, point_only, tmp / "jit", None)
         show("new: new athlete, cold, multipliers not carried", carried_ref)
+        cold_in_turn = {**new, "solver": {**COLD["solver"], "solve_ahead": False}}
+        in_turn_ref = job(ROOT, kind, cold_in_turn, tmp / "jit", None)
+        show("new: new athlete, cold, meshes in turn after the first", in_turn_ref)
         if find_mkl() is not None:
             runs["new athlete, library, MKL PARDISO"] = job(
                 ROOT, kind, new, tmp / "jit", tmp / "s3", **PARDISO
@@ -185,12 +189,9 @@ def predictive(args) -> None:
         ref = old_pair(args, kind, base, new, tmp, "default athlete", "new athlete (+2 cm, +2 kg)")
         for label, r in runs.items():
             show(f"new: {label}", r, ref)
-        show(
-            "new: new athlete, cold",
-            runs["new athlete, no stored start (cold)"],
-            carried_ref,
-            "not carried",
-        )
+        cold_run = runs["new athlete, no stored start (cold)"]
+        show("new: new athlete, cold", cold_run, carried_ref, "not carried")
+        show("new: new athlete, cold", cold_run, in_turn_ref, "in turn")
 
 
 def tracking(args) -> None:

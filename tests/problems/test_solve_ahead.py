@@ -1,9 +1,11 @@
 """Issue 16: with a stored neighbour, the finest mesh is solved on the second core while the
-coarser ones are solved here (worker/ocp/mesh.py, "Solved ahead"). The answer is the
-sequential loop's, the same fast or slow, and a cancel while waiting stops the child."""
+coarser ones are solved here (worker/ocp/mesh.py, "Solved ahead"); on a cold job the refined
+meshes are solved there while the second start runs. The answer is the sequential loop's,
+the same fast or slow, and a cancel while waiting stops the child."""
 
 from __future__ import annotations
 
+import copy
 import shutil
 import time
 
@@ -73,12 +75,9 @@ def test_the_finest_mesh_solved_ahead_gives_the_sequential_answer(team_store, tm
     done = last["solved_ahead"]
     assert done["used"] and done["reason"] is None
     assert last["warm_start"]["distance"] > 0  # both started from the neighbour
-    # the child did the work; this process re-solved from its point and multipliers
-    assert last["iterations"] < done["iterations"]
-    assert last["iterations"] <= 10
-    rel = abs(ahead.result.objective - seq.result.objective) / abs(seq.result.objective)
-    assert rel < 1e-6
-    assert ahead.convergence["converged"] == seq.convergence["converged"]
+    # the child did the work; this process adopted its answer
+    assert last["iterations"] == 0 < done["iterations"]
+    assert_same_answer(seq, ahead)
 
 
 def test_a_slow_child_gives_the_same_answer(team_store, tmp_path, monkeypatch):
@@ -126,3 +125,55 @@ def test_a_cancel_while_waiting_for_the_child_stops_both(
         run(ep.PROBLEM, settings(ATHLETE), progress, store=store_copy(team_store, tmp_path, "a"))
     assert time.perf_counter() - t < 30
     assert made and not pid_alive(made[0].pid)
+
+
+def cold(**solver) -> ErgometerPredictiveSettings:
+    """No stored start: the first mesh has its second start on the other core."""
+    return settings(ATHLETE, warm_start_store=False, **solver)
+
+
+def test_while_the_second_start_runs_the_next_meshes_are_solved_ahead(monkeypatch):
+    def no_answer(self, guess):  # noqa: ANN202 - a second start that ends without one
+        time.sleep(2.0)
+        return {
+            "objective": None,
+            "ok": False,
+            "iterations": 0,
+            "iterations_total": 0,
+            "t": 2.0,
+            "nlp": None,
+        }
+
+    monkeypatch.setattr(mesh_module.SecondStart, "_solve", no_answer)  # the main one is kept
+    seq = run(ep.PROBLEM, cold(solve_ahead=False))
+    ahead = run(ep.PROBLEM, cold())
+    assert seq.convergence["meshes"][0]["second_start"] is not None
+    assert all(m["solved_ahead"] is None for m in seq.convergence["meshes"])
+    later = ahead.convergence["meshes"][1:]
+    assert len(later) == 2  # the objective tolerance leaves no mesh out
+    for m in later:  # the child refined the main first answer; this process adopted each
+        done = m["solved_ahead"]
+        assert done["used"] and done["reason"] is None
+        assert m["iterations"] == 0 < done["iterations"]
+    assert ahead.convergence["meshes"][0]["second_start"]["chosen"] == 0
+    assert_same_answer(seq, ahead)
+
+
+def test_when_the_second_start_is_kept_the_mesh_ahead_is_dropped(monkeypatch, forked_calls):
+    # the second start's answer taken instead of the main one (here a copy of it, so that
+    # the loop refines another Solution than the one the child started from)
+    better = mesh_module._better_start
+
+    def other_kept(*args, **kw):  # noqa: ANN202
+        chosen, check, robust = better(*args, **kw)
+        return copy.copy(chosen), check, robust
+
+    seq = run(ep.PROBLEM, cold(solve_ahead=False))
+    monkeypatch.setattr(mesh_module, "_better_start", other_kept)
+    n_before = len(forked_calls)
+    pr = run(ep.PROBLEM, cold())
+    assert all(m["solved_ahead"] is None for m in pr.convergence["meshes"])
+    made = forked_calls[n_before:]
+    assert len(made) == 2  # the second start and the mesh ahead, which was stopped
+    assert not pid_alive(made[1].pid)
+    assert_same_answer(seq, pr)

@@ -33,11 +33,21 @@ Solved ahead (`settings.solve_ahead`, doubling refinement): when the first mesh 
 stored solution there is no second start and the second core is free; when the store also
 holds a start for the finest mesh, that mesh does not depend on the coarser ones. A forked
 child then solves it from its stored start while this process solves the coarser meshes; on
-reaching it this process re-solves from the child's point and multipliers (a few iterations).
+reaching it this process adopts the child's answer (`solve.adopt`: its point, multipliers
+and objective on this process's own transcription, no iteration here).
 The answer is the sequential loop's (same NLP, same start) whatever the load: this process
 waits for the child (repeating its last progress report, so a cancel still stops both). A
 child that failed or found no stored start leaves the mesh to this process as before. The
 child's work is in the mesh's record (`solved_ahead`).
+
+The next meshes solved ahead (`settings.solve_ahead`, doubling refinement, a cold first mesh
+with a second start): while this process waits for the second start, another forked child
+(`NextMeshAhead`) refines the main answer, mesh after mesh as this loop would, until the
+rule accepts one, so the wait is not lost. Main answer kept: this process adopts the child's
+answers, as above, and goes on by itself past the child's last; the second start's answer
+kept instead: the child is stopped and the meshes are solved in turn from that answer. It is
+forked whether or not the second start has
+already ended, so the path never depends on the load.
 
 Convergence: the objectives of two consecutive tight (not relaxed) meshes differ by less than
 `objective_rtol` (relative, |J| floored at OBJECTIVE_FLOOR), the last one's path error
@@ -61,12 +71,19 @@ from worker.proc import ForkedCall
 
 from .carry import CARRIED_PUSH, refines
 from .guess import Guess
-from .ipopt import Cancelled, IpoptOptions, IterationInfo, ProgressCallback
+from .ipopt import (
+    Cancelled,
+    IpoptOptions,
+    IterationInfo,
+    NlpSolution,
+    ProgressCallback,
+    SolverStats,
+)
 from .pardiso import linear_solver
 from .problem import OCP
 from .refine import doubled_mesh, refined_mesh
 from .result import Solution
-from .solve import solve
+from .solve import adopt, solve
 
 # The second start's iteration bound: this many times the main solve's IPOPT iterations, at
 # least SECOND_START_MIN_ITER (a main solve of a few iterations leaves the other start a fair
@@ -285,36 +302,37 @@ def solve_refined(
             mesh = next_mesh if next_mesh is not None else hooks.mesh(settings.mesh * 2**k)
             n_int = {ph.name: _n_intervals(mesh, ph.name) for ph in stage.ocp.phases}
             hooks.building(k, sum(n_int.values()))
-            previous_start = stage.guess
-            if prev is not None:
-                carry = settings.carry_multipliers and refines(prev.breakpoints, mesh)
-                previous_start = prev.to_guess(carry=carry)
-            start = hooks.start(k, stage.ocp, mesh, previous_start)
+            start = _start_of(hooks, k, stage, mesh, prev, settings)
             stored = start is not None and start.nlp is not None
             second = None
             if k == 0 and settings.second_start and not stored:
                 second = SecondStart(hooks, stage.ocp, mesh, settings, saved_settings)
             elif k == 0 and stored and SolveAhead.applies(settings):
                 ahead = SolveAhead(hooks, settings, saved_settings)
-            ahead_record = None
-            if ahead is not None and k == ahead.k:
-                start, ahead_record = ahead.start_of_mesh(start, callback)
+            ahead_record, answer = None, None
+            if ahead is not None and ahead.covers(k):
+                answer, ahead_record = ahead.answer_of_mesh(k, callback)
             mesh_callback = callback
             if second is not None:
                 mesh_callback = second.around(callback)
-            elif ahead is not None and k < ahead.k:
+            elif ahead is not None and k < min(ahead.ks):
                 mesh_callback = ahead.around(callback)
             try:
-                solution, guard_note, t_lost = _solve_guarded(
-                    stage.ocp,
-                    mesh,
-                    start,
-                    settings,
-                    mesh_callback,
-                    k,
-                    saved_settings,
-                    hooks.one_start,
-                )
+                if answer is not None:  # the child's: what solving it here would give
+                    solution, guard_note, t_lost = _adopted(
+                        stage.ocp, mesh, answer, settings, saved_settings
+                    )
+                else:
+                    solution, guard_note, t_lost = _solve_guarded(
+                        stage.ocp,
+                        mesh,
+                        start,
+                        settings,
+                        mesh_callback,
+                        k,
+                        saved_settings,
+                        hooks.one_start,
+                    )
                 if solution.stats["cancelled"]:
                     n_it = solution.stats["iterations"]
                     raise Cancelled(f"cancelled on mesh {k} after {n_it} iterations")
@@ -330,11 +348,19 @@ def solve_refined(
                     # the first answer does not wait for the second start; it is replaced if
                     # the second start's is better
                     hooks.solved(k, solution, rec)
+                    if second.call is not None and NextMeshAhead.applies(settings):
+                        ahead = NextMeshAhead(
+                            hooks, settings, saved_settings, solution, stage.relaxed, second.last
+                        )
+                        ahead.begin()
                     t_main = solution.stats["t_build"] + solution.stats["t_solve"] + t_lost
                     other = second.result(hung_s=max(HUNG_MIN_S, HUNG_FACTOR * t_main))
                     chosen, check, robust = _better_start(
                         hooks, solution, check, other, stage.ocp, mesh, settings, callback
                     )
+                    if chosen is not solution and ahead is not None:  # it refines the other
+                        ahead.kill()
+                        ahead = None
                     change = _change(chosen, previous)
                     rec = _mesh_record(
                         k, n_int, chosen, check, change, stage.relaxed, robust, extra
@@ -350,18 +376,7 @@ def solve_refined(
             if ahead is not None and k == 0:
                 ahead.begin()  # a first mesh that never iterated has not forked it yet
             records.append(rec)
-            st = solution.stats
-            accurate = (
-                not stage.relaxed and solution.accuracy["max_defect"] <= settings.defect_tol
-                if by_error
-                else change is not None and change < settings.objective_rtol
-            )
-            if (
-                accurate
-                and check.path_error <= settings.path_tol
-                and st["success"]
-                and not check.flagged
-            ):
+            if _accepted(solution, check, change, stage.relaxed, settings):
                 converged = True
                 reason = hooks.error_reason if by_error else hooks.converged_reason
                 break
@@ -382,6 +397,54 @@ def solve_refined(
         "refinement": settings.refinement,
     }
     return solution
+
+
+def _accepted(
+    solution: Solution,
+    check: MeshCheck,
+    change: float | None,
+    relaxed: bool,
+    settings: RefinementSettings,
+) -> bool:
+    """The convergence rule (module docstring): accurate by the refinement's own test (error:
+    its largest local error; doubling: its objective change), within the path tolerance,
+    solved, and not flagged by the problem's checks."""
+    if settings.refinement == "error":
+        accurate = not relaxed and solution.accuracy["max_defect"] <= settings.defect_tol
+    else:
+        accurate = change is not None and change < settings.objective_rtol
+    return (
+        accurate
+        and check.path_error <= settings.path_tol
+        and solution.stats["success"]
+        and not check.flagged
+    )
+
+
+def _adopted(
+    ocp: OCP, mesh, answer: dict, settings: RefinementSettings, saved: dict | None
+) -> tuple[Solution, None, float]:
+    """A mesh solved by a forked child, as `_solve_guarded` returns one solved here."""
+    sol, sig = answer["solution"], answer["signature"]
+    return adopt(ocp, mesh, settings.scheme, sol, sig, saved, jit=settings.jit), None, 0.0
+
+
+def _start_of(
+    hooks: RefinementHooks,
+    k: int,
+    stage: Stage,
+    mesh,
+    prev: Solution | None,
+    settings: RefinementSettings,
+) -> Guess | None:
+    """Mesh k's start: the stage's guess on the first mesh, else the last mesh's solution
+    (with its multipliers carried when the mesh refines it), unless the problem's store
+    holds a better one (`RefinementHooks.start`)."""
+    start = stage.guess
+    if prev is not None:
+        carry = settings.carry_multipliers and refines(prev.breakpoints, mesh)
+        start = prev.to_guess(carry=carry)
+    return hooks.start(k, stage.ocp, mesh, start)
 
 
 def _next_mesh(
@@ -533,15 +596,22 @@ class SolveAhead:
         self, hooks: RefinementHooks, settings: RefinementSettings, saved: dict | None
     ) -> None:
         self.hooks, self.settings, self.saved = hooks, settings, saved
-        self.k = settings.n_meshes - 1  # the mesh it solves
+        self.ks: tuple[int, ...] = (settings.n_meshes - 1,)  # the meshes it solves
         self.call: ForkedCall | None = None
         self.last: IterationInfo | None = None  # this process's last progress report
+        # once read: ({mesh: answer} or None, the child's failure or None, seconds waited)
+        self.outcome: tuple[dict | None, str | None, float] | None = None
+
+    unsolved = "not solved ahead"  # the record's reason for a mesh the child left out
 
     @staticmethod
     def applies(settings: RefinementSettings) -> bool:
         """Whether a sequence with a stored start on its first mesh solves its finest ahead."""
         doubling = settings.refinement == "doubling"
         return settings.solve_ahead and doubling and settings.n_meshes > 1
+
+    def covers(self, k: int) -> bool:
+        return k in self.ks
 
     def begin(self) -> None:
         if self.call is None:
@@ -559,44 +629,108 @@ class SolveAhead:
 
     def _solve(self) -> dict | None:
         """The child: the finest mesh's problem from its stored start; None without one."""
-        k, hooks, settings = self.k, self.hooks, self.settings
+        k, hooks, settings = self.ks[0], self.hooks, self.settings
         stage = hooks.stage(relax=False)
         mesh = hooks.mesh(settings.mesh * 2**k)
         start = hooks.start(k, stage.ocp, mesh, None)
         if start is None or start.nlp is None:
             return None
         sol, _, _ = _solve_guarded(stage.ocp, mesh, start, settings, None, k, self.saved)
+        return {k: self.answer(sol)}
+
+    @staticmethod
+    def answer(sol: Solution) -> dict:
+        """What the child sends back: its IPOPT outcome and, solved, its NLP solution (point,
+        multipliers, objective, stats) for this process to adopt (`solve.adopt`)."""
+        nlp = sol._nlp if sol.success else None
+        solution = None
+        if nlp is not None:
+            stats = SolverStats(**sol.stats)
+            solution = NlpSolution(nlp["w"], nlp["lam_x"], nlp["lam_g"], sol.objective, stats)
         return {
             "status": sol.stats["status"],
             "iterations": sol.stats["iterations"],
             "t": sol.stats["t_build"] + sol.stats["t_solve"],
-            "nlp": sol._nlp if sol.success else None,
+            "solution": solution,
+            "signature": nlp["signature"] if nlp is not None else None,
         }
 
-    def start_of_mesh(
-        self, start: Guess | None, callback: ProgressCallback | None
-    ) -> tuple[Guess | None, dict]:
-        """(start, record) of the finest mesh once the child has ended: its answer when it has
-        one, else `start`. Meanwhile the last progress report is repeated every WAIT_POLL_S;
-        a cancel there raises Cancelled (the caller kills the child)."""
-        self.begin()
-        t = time.perf_counter()
-        _wait_reporting(self.call, callback, self.last, "the mesh solved ahead")
-        record = {"t_wait": time.perf_counter() - t, "used": False}
-        try:
-            out = self.call.result()
-        except RuntimeError as exc:  # the child failed (its exception, or it died)
-            return start, {**record, "reason": f"failed: {exc}"}
+    def _read(self, callback: ProgressCallback | None) -> tuple[dict | None, str | None, float]:
+        """The child's outcome, waited for once. Meanwhile the last progress report is
+        repeated every WAIT_POLL_S; a cancel there raises Cancelled (the caller kills it)."""
+        if self.outcome is None:
+            self.begin()
+            t = time.perf_counter()
+            _wait_reporting(self.call, callback, self.last, "the mesh solved ahead")
+            t_wait = time.perf_counter() - t
+            try:
+                self.outcome = (self.call.result(), None, t_wait)
+            except RuntimeError as exc:  # the child failed (its exception, or it died)
+                self.outcome = (None, f"failed: {exc}", t_wait)
+        return self.outcome
+
+    def answer_of_mesh(self, k: int, callback: ProgressCallback | None) -> tuple[dict | None, dict]:
+        """(answer, record) of mesh k once the child has ended: its `answer` when it solved
+        the mesh, else None (the mesh is then solved here)."""
+        first_read = self.outcome is None
+        answers, failure, t_wait = self._read(callback)
+        record = {"t_wait": t_wait if first_read else 0.0, "used": False}
+        if failure is not None:
+            return None, {**record, "reason": failure}
+        out = (answers or {}).get(k)
         if out is None:
-            return start, {**record, "reason": "no stored start for this mesh"}
+            why = "no stored start for this mesh" if answers is None else self.unsolved
+            return None, {**record, "reason": why}
         record.update(iterations=out["iterations"], t=out["t"], status=out["status"])
-        if out["nlp"] is None:
-            return start, {**record, "reason": f"IPOPT: {out['status']}"}
-        return Guess(nlp=out["nlp"]), {**record, "used": True, "reason": None}
+        if out["solution"] is None:
+            return None, {**record, "reason": f"IPOPT: {out['status']}"}
+        return out, {**record, "used": True, "reason": None}
 
     def kill(self) -> None:
         if self.call is not None:
             self.call.kill()
+
+
+class NextMeshAhead(SolveAhead):
+    """Doubling's refined meshes solved in turn in a forked child from the first mesh's main
+    answer while this process waits for the second start (module docstring, "The next meshes
+    solved ahead"), up to the mesh the rule accepts (or one IPOPT fails)."""
+
+    unsolved = "not solved ahead (its sequence had ended)"
+
+    def __init__(
+        self,
+        hooks: RefinementHooks,
+        settings: RefinementSettings,
+        saved: dict | None,
+        first: Solution,
+        first_relaxed: bool,
+        last: IterationInfo | None,
+    ) -> None:
+        super().__init__(hooks, settings, saved)
+        self.ks = tuple(range(1, settings.n_meshes))
+        self.first, self.first_relaxed = first, first_relaxed
+        self.last = last  # the first mesh's last report, repeated while waiting for the child
+
+    def _solve(self) -> dict:
+        """The child: meshes 1, 2, ... as the loop would solve them after keeping the main
+        answer, each from the one before, until the loop's rule would stop."""
+        hooks, settings = self.hooks, self.settings
+        prev, previous = self.first, None if self.first_relaxed else self.first
+        answers = {}
+        for k in self.ks:
+            stage = hooks.stage(relax=False)
+            mesh = hooks.mesh(settings.mesh * 2**k)
+            start = _start_of(hooks, k, stage, mesh, prev, settings)
+            sol, _, _ = _solve_guarded(
+                stage.ocp, mesh, start, settings, None, k, self.saved, hooks.one_start
+            )
+            answers[k] = self.answer(sol)
+            check = hooks.check(sol)
+            if not sol.success or _accepted(sol, check, _change(sol, previous), False, settings):
+                break
+            prev = previous = sol
+        return answers
 
 
 def _wait_reporting(

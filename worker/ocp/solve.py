@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import time
+from dataclasses import replace
 
 import numpy as np
 import pandas as pd
@@ -97,6 +98,30 @@ def solve(
     jit: compiled interval functions (`compiled.py`)."""
     s = Solver(ocp, scheme, options, callback, map_mode, n_threads, n_check, jit)
     return s.solve(mesh, guess, mesh_index, settings)
+
+
+def adopt(
+    ocp: OCP,
+    mesh,
+    scheme: str,
+    answer: NlpSolution,
+    signature: str,
+    settings: dict | None = None,
+    n_check: int = 8,
+    jit: bool = False,
+) -> Solution:
+    """The Solution of `ocp` on `mesh` from an NLP solution found by another process (the
+    refinement loop's forked children, worker/ocp/mesh.py) of the NLP with this `signature`,
+    without solving it again: the same point, multipliers and objective, so the same answer
+    as solving it here, and stats that count no iterations here."""
+    t0 = time.perf_counter()
+    with build_directory(jit):
+        tr = Transcription(ocp, mesh, scheme, jit=jit)
+    if tr.signature != signature:
+        raise ValueError("the answer belongs to another NLP")
+    t_build = time.perf_counter() - t0
+    here = replace(answer.stats, iterations=0, t_build=t_build, t_solve=0.0, timings={})
+    return package(tr, replace(answer, stats=here), settings, n_check)
 
 
 def package(

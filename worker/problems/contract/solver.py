@@ -73,8 +73,9 @@ class SolverSettings(Contract):
     )
     solve_ahead: bool = Field(
         True,
-        description="when the first mesh starts from a stored solution, solve the finest mesh "
-        "from its own stored start on the second core meanwhile (doubling refinement)",
+        description="use the second core ahead of the job (doubling refinement): when the first "
+        "mesh starts from a stored solution, solve the finest mesh from its own stored start "
+        "meanwhile; when it has a second start, refine the main answer while that runs",
     )
     carry_multipliers: bool = Field(
         True,
