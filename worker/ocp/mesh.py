@@ -46,8 +46,8 @@ with a second start): while this process waits for the second start, another for
 rule accepts one, so the wait is not lost. Main answer kept: this process adopts the child's
 answers, as above, and goes on by itself past the child's last; the second start's answer
 kept instead: the child is stopped and the meshes are solved in turn from that answer. It is
-forked whether or not the second start has
-already ended, so the path never depends on the load.
+forked whether or not the second start has already ended, so the path never depends on the
+load.
 
 Convergence: the objectives of two consecutive tight (not relaxed) meshes differ by less than
 `objective_rtol` (relative, |J| floored at OBJECTIVE_FLOOR), the last one's path error
@@ -319,9 +319,11 @@ def solve_refined(
                 mesh_callback = ahead.around(callback)
             try:
                 if answer is not None:  # the child's: what solving it here would give
-                    solution, guard_note, t_lost = _adopted(
-                        stage.ocp, mesh, answer, settings, saved_settings
+                    sol, sig = answer["solution"], answer["signature"]
+                    solution = adopt(
+                        stage.ocp, mesh, settings.scheme, sol, sig, saved_settings, jit=settings.jit
                     )
+                    guard_note, t_lost = None, 0.0
                 else:
                     solution, guard_note, t_lost = _solve_guarded(
                         stage.ocp,
@@ -419,14 +421,6 @@ def _accepted(
         and solution.stats["success"]
         and not check.flagged
     )
-
-
-def _adopted(
-    ocp: OCP, mesh, answer: dict, settings: RefinementSettings, saved: dict | None
-) -> tuple[Solution, None, float]:
-    """A mesh solved by a forked child, as `_solve_guarded` returns one solved here."""
-    sol, sig = answer["solution"], answer["signature"]
-    return adopt(ocp, mesh, settings.scheme, sol, sig, saved, jit=settings.jit), None, 0.0
 
 
 def _start_of(
