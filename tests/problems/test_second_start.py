@@ -72,6 +72,15 @@ def test_a_slow_second_start_gives_the_same_answer(monkeypatch):
     assert not b.summary["robustness"]["stopped"]
 
 
+def test_the_kept_second_start_is_its_own_answer_not_solved_again():
+    _, pr = replacing_case()
+    first = pr.convergence["meshes"][0]
+    rob = first["second_start"]
+    assert first["objective"] == rob["objectives"][1]  # the child's, to the last bit
+    assert first["iterations"] == 0 < rob["iterations_second"]
+    assert first["success"]
+
+
 def test_the_child_over_its_iteration_bound_is_stopped_the_same_way_fast_or_slow(monkeypatch):
     """Bound 5 iterations: the fast child is past it when the main solve ends (it stops
     late), the slow one learns it before its first iteration; the records are the same."""

@@ -13,8 +13,8 @@ relaxed meshes warm-start the next one but are never compared for convergence.
 Second start (`settings.second_start`, robustness): on a cold first mesh, a forked child
 solves the same NLP from the problem's perturbed guess (`RefinementHooks.second_guess`) on
 the second core while this process solves the main one; the better successful, unflagged
-answer is refined (the child's, if better, re-solved here from its point and multipliers, a few
-iterations) and both objectives and their relative spread go into the first mesh's record
+answer is refined (the child's, if better, adopted: `solve.adopt`, no iteration here) and
+both objectives and their relative spread go into the first mesh's record
 (`second_start`). These problems have many local optima: the spread says how much the answer
 depends on the start. The main answer is announced (`RefinementHooks.solved`) before waiting
 for the child. The child is bounded by iterations, never by wall time, so that which answer
@@ -358,7 +358,7 @@ def solve_refined(
                     t_main = solution.stats["t_build"] + solution.stats["t_solve"] + t_lost
                     other = second.result(hung_s=max(HUNG_MIN_S, HUNG_FACTOR * t_main))
                     chosen, check, robust = _better_start(
-                        hooks, solution, check, other, stage.ocp, mesh, settings, callback
+                        hooks, solution, check, other, stage.ocp, mesh, settings
                     )
                     if chosen is not solution and ahead is not None:  # it refines the other
                         ahead.kill()
@@ -518,10 +518,8 @@ class SecondStart:
         return {
             "objective": sol.objective,
             "ok": bool(sol.success and not flagged),
-            "iterations": sol.stats["iterations"],
             "iterations_total": int(shared[1]),
-            "t": sol.stats["t_build"] + sol.stats["t_solve"],
-            "nlp": sol._nlp,
+            **SolveAhead.answer(sol),
         }
 
     def around(self, callback: ProgressCallback | None) -> ProgressCallback:
@@ -573,7 +571,6 @@ class SecondStart:
             "bound": bound,
             "iterations": None,
             "t": time.perf_counter() - self.t_start,
-            "nlp": None,
         }
 
     def kill(self) -> None:
@@ -753,9 +750,9 @@ def _better_start(
     ocp: OCP,
     mesh,
     settings: RefinementSettings,
-    callback: ProgressCallback | None,
 ) -> tuple[Solution, MeshCheck, dict | None]:
-    """Keep the better of the main solution and the second start's (module docstring)."""
+    """Keep the better of the main solution and the second start's (module docstring); the
+    second start's is adopted (`solve.adopt`): the child solved this very NLP."""
     if other is None:  # the problem has no second guess
         return solution, check, None
     first_ok = solution.success and not check.flagged
@@ -772,9 +769,11 @@ def _better_start(
         "spread": abs(a - b) / max(abs(a), abs(b), OBJECTIVE_FLOOR) if b is not None else None,
         "chosen": 1 if use_second else 0,
     }
-    if use_second:
-        start = Guess(nlp=other["nlp"])
-        solution, _, _ = _solve_guarded(ocp, mesh, start, settings, callback, 0, solution.settings)
+    if use_second:  # adopted, not re-solved: the child's answer is this NLP's (solve.adopt)
+        answer, signature = other["solution"], other["signature"]
+        solution = adopt(
+            ocp, mesh, settings.scheme, answer, signature, solution.settings, jit=settings.jit
+        )
         check = hooks.check(solution)
     return solution, check, record
 
