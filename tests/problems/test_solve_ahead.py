@@ -13,10 +13,11 @@ import pytest
 
 from worker.ocp import Cancelled
 from worker.ocp import mesh as mesh_module
+from worker.ocp.ipopt import IterationInfo
 from worker.problems import ErgometerPredictiveSettings, SolverSettings, run
 from worker.problems import ergometer_predictive as ep
 from worker.problems.store import SolutionStore
-from worker.proc import pid_alive
+from worker.proc import ForkedCall, pid_alive
 
 NEIGHBOUR = {"height_m": 1.80, "mass_kg": 80.0}
 ATHLETE = {"height_m": 1.81, "mass_kg": 81.5}  # within the store's 10 %
@@ -127,6 +128,14 @@ def test_a_cancel_while_waiting_for_the_child_stops_both(
     assert made and not pid_alive(made[0].pid)
 
 
+def test_a_child_s_progress_reaches_its_parent():
+    shared = mesh_module.ChildProgress()
+    assert shared.latest() is None  # nothing reported yet
+    info = IterationInfo(7, -1.5, 1e-3, 2e-4, 2, 48)
+    ForkedCall(lambda: shared.write(info)).result()
+    assert shared.latest() == info
+
+
 def cold(**solver) -> ErgometerPredictiveSettings:
     """No stored start: the first mesh has its second start on the other core."""
     return settings(ATHLETE, warm_start_store=False, **solver)
@@ -141,12 +150,17 @@ def test_while_the_second_start_runs_the_next_meshes_are_solved_ahead(monkeypatc
             "iterations": 0,
             "iterations_total": 0,
             "t": 2.0,
-            "nlp": None,
+            "solution": None,
+            "signature": None,
         }
 
     monkeypatch.setattr(mesh_module.SecondStart, "_solve", no_answer)  # the main one is kept
     seq = run(ep.PROBLEM, cold(solve_ahead=False))
-    ahead = run(ep.PROBLEM, cold())
+    events: list[dict] = []
+    ahead = run(ep.PROBLEM, cold(), events.append)
+    # while this process waited, its progress followed the child's iterations on the refined
+    # meshes (this process iterates on the first mesh only)
+    assert any(e.get("mesh_step", 0) >= 1 and e.get("iteration", 0) > 0 for e in events)
     assert seq.convergence["meshes"][0]["second_start"] is not None
     assert all(m["solved_ahead"] is None for m in seq.convergence["meshes"])
     later = ahead.convergence["meshes"][1:]

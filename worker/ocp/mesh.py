@@ -36,7 +36,8 @@ child then solves it from its stored start while this process solves the coarser
 reaching it this process adopts the child's answer (`solve.adopt`: its point, multipliers
 and objective on this process's own transcription, no iteration here).
 The answer is the sequential loop's (same NLP, same start) whatever the load: this process
-waits for the child (repeating its last progress report, so a cancel still stops both). A
+waits for the child (reporting the child's progress, `ChildProgress`, or else its own last
+report again, so a cancel still stops both). A
 child that failed or found no stored start leaves the mesh to this process as before. The
 child's work is in the mesh's record (`solved_ahead`).
 
@@ -98,7 +99,7 @@ SECOND_START_MIN_ITER = 50
 # stop only: a child within its iteration bound takes about the main solve's time.
 HUNG_MIN_S = 300.0
 HUNG_FACTOR = 10.0
-WAIT_POLL_S = 0.5  # while waiting for the child: its answer polled, the progress repeated
+WAIT_POLL_S = 0.5  # while waiting for a child: its answer polled, progress reported
 OBJECTIVE_FLOOR = 1e-8  # absolute scale of the relative objective change for objectives near 0
 
 
@@ -279,8 +280,9 @@ def solve_refined(
     """Solve on settings.mesh, then refine with warm starts until the rule of the module
     docstring holds or settings.max_meshes meshes are solved. `problem`: an OCP (solved with
     `guess` on the first mesh) or the hooks of a problem. callback(IterationInfo) after every
-    IPOPT iteration (and the last one again every WAIT_POLL_S while the first mesh waits for
-    its second start, or a mesh for the child solving it ahead); returning False or raising
+    IPOPT iteration (and every WAIT_POLL_S while the first mesh waits for its second start,
+    or a mesh for the child solving it ahead: the child's last iteration once it has one,
+    else this process's last again); returning False or raising
     Cancelled stops the solve and raises Cancelled. saved_settings: stored with the solution
     (`Solution.settings`). Returns the last mesh's Solution with `convergence` = {converged,
     reason, meshes, t_total, rule}."""
@@ -356,7 +358,8 @@ def solve_refined(
                         )
                         ahead.begin()
                     t_main = solution.stats["t_build"] + solution.stats["t_solve"] + t_lost
-                    other = second.result(hung_s=max(HUNG_MIN_S, HUNG_FACTOR * t_main))
+                    hung_s = max(HUNG_MIN_S, HUNG_FACTOR * t_main)
+                    other = second.result(hung_s, ahead.progress if ahead is not None else None)
                     chosen, check, robust = _better_start(
                         hooks, solution, check, other, stage.ocp, mesh, settings
                     )
@@ -534,14 +537,15 @@ class SecondStart:
 
         return cb
 
-    def result(self, hung_s: float) -> dict | None:
+    def result(self, hung_s: float, shown: ChildProgress | None = None) -> dict | None:
         """The child's answer, once the main solve has ended (the child is started now if the
         main solve never iterated); None when the problem has no second guess. Its bound
         follows from the main solve's iterations (module docstring); a child past it, failed,
         or without an answer `hung_s` after this call is
         {"ok": False, "stopped": True, "reason": ...}. Meanwhile the main solve's last
-        progress is repeated every WAIT_POLL_S: a cancel raised (or False returned) there
-        raises Cancelled, and the caller kills the child."""
+        progress is repeated every WAIT_POLL_S, or the child refining the main answer's
+        (`shown`): a cancel raised (or False returned) there raises Cancelled, and the
+        caller kills the child."""
         self.start()
         if self.call is None:
             return None
@@ -550,7 +554,10 @@ class SecondStart:
             max(SECOND_START_ITER_FACTOR * self.main_iterations, SECOND_START_MIN_ITER),
         )
         self.shared[0] = bound
-        if not _wait_reporting(self.call, self.callback, self.last, "the second start", hung_s):
+        waited = _wait_reporting(
+            self.call, self.callback, self.last, "the second start", hung_s, shown
+        )
+        if not waited:
             self.call.kill()
             why = f"no answer {hung_s:.0f} s (wall time) after the main solve: hung"
             return self._stopped(bound, why)
@@ -578,6 +585,32 @@ class SecondStart:
             self.call.kill()
 
 
+class ChildProgress:
+    """A forked child's last IPOPT iteration, shared with its parent through an anonymous
+    shared mapping (it survives the fork), so that the parent's progress reports follow the
+    child's work while it waits. A sequence counter, odd while a report is written, keeps a
+    read from mixing two reports."""
+
+    FIELDS = ("iteration", "objective", "inf_pr", "inf_du", "mesh_index", "n_intervals")
+
+    def __init__(self) -> None:
+        self.values = np.frombuffer(mmap.mmap(-1, 8 * (1 + len(self.FIELDS))), dtype=np.float64)
+
+    def write(self, info: IterationInfo) -> None:
+        v = self.values
+        v[0] += 1
+        v[1:] = [getattr(info, name) for name in self.FIELDS]
+        v[0] += 1
+
+    def latest(self) -> IterationInfo | None:
+        """The child's last report, None before its first (or while one is being written)."""
+        seq, values = self.values[0], self.values[1:].copy()
+        if seq == 0 or seq % 2 or self.values[0] != seq:
+            return None
+        it, obj, inf_pr, inf_du, k, n = values
+        return IterationInfo(int(it), float(obj), float(inf_pr), float(inf_du), int(k), int(n))
+
+
 class SolveAhead:
     """The finest mesh of a doubling sequence solved from its stored start in a forked child
     while this process solves the coarser meshes (module docstring, "Solved ahead"). Forked
@@ -590,6 +623,7 @@ class SolveAhead:
         self.ks: tuple[int, ...] = (settings.n_meshes - 1,)  # the meshes it solves
         self.call: ForkedCall | None = None
         self.last: IterationInfo | None = None  # this process's last progress report
+        self.progress = ChildProgress()  # the child's, reported while this process waits
         # once read: ({mesh: answer} or None, the child's failure or None, seconds waited)
         self.outcome: tuple[dict | None, str | None, float] | None = None
 
@@ -626,7 +660,9 @@ class SolveAhead:
         start = hooks.start(k, stage.ocp, mesh, None)
         if start is None or start.nlp is None:
             return None
-        sol, _, _ = _solve_guarded(stage.ocp, mesh, start, settings, None, k, self.saved)
+        sol, _, _ = _solve_guarded(
+            stage.ocp, mesh, start, settings, self.progress.write, k, self.saved
+        )
         return {k: self.answer(sol)}
 
     @staticmethod
@@ -647,12 +683,15 @@ class SolveAhead:
         }
 
     def _read(self, callback: ProgressCallback | None) -> tuple[dict | None, str | None, float]:
-        """The child's outcome, waited for once. Meanwhile the last progress report is
-        repeated every WAIT_POLL_S; a cancel there raises Cancelled (the caller kills it)."""
+        """The child's outcome, waited for once. Meanwhile the child's progress (or this
+        process's last report) is reported every WAIT_POLL_S; a cancel there raises Cancelled
+        (the caller kills it)."""
         if self.outcome is None:
             self.begin()
             t = time.perf_counter()
-            _wait_reporting(self.call, callback, self.last, "the mesh solved ahead")
+            _wait_reporting(
+                self.call, callback, self.last, "the mesh solved ahead", shown=self.progress
+            )
             t_wait = time.perf_counter() - t
             try:
                 self.outcome = (self.call.result(), None, t_wait)
@@ -714,7 +753,14 @@ class NextMeshAhead(SolveAhead):
             mesh = hooks.mesh(settings.mesh * 2**k)
             start = _start_of(hooks, k, stage, mesh, prev, settings)
             sol, _, _ = _solve_guarded(
-                stage.ocp, mesh, start, settings, None, k, self.saved, hooks.one_start
+                stage.ocp,
+                mesh,
+                start,
+                settings,
+                self.progress.write,
+                k,
+                self.saved,
+                hooks.one_start,
             )
             answers[k] = self.answer(sol)
             check = hooks.check(sol)
@@ -730,12 +776,15 @@ def _wait_reporting(
     last: IterationInfo | None,
     what: str,
     hung_s: float | None = None,
+    shown: ChildProgress | None = None,
 ) -> bool:
-    """Wait for a forked child, repeating the last progress report every WAIT_POLL_S (a
-    cancel there raises Cancelled); False if it has no answer after hung_s (None: no limit)."""
+    """Wait for a forked child, reporting progress every WAIT_POLL_S: the last report of the
+    child solving meshes ahead (`shown`) once it has one, else `last` again (a cancel there
+    raises Cancelled); False if it has no answer after hung_s (None: no limit)."""
     t = time.perf_counter()
     while not call.wait(WAIT_POLL_S):
-        if callback is not None and last is not None and callback(last) is False:
+        report = (shown.latest() if shown is not None else None) or last
+        if callback is not None and report is not None and callback(report) is False:
             raise Cancelled(f"cancelled while waiting for {what}")
         if hung_s is not None and time.perf_counter() - t > hung_s:
             return False
