@@ -1,6 +1,7 @@
 """MKL PARDISO through IPOPT's runtime PARDISO interface (worker/ocp/pardiso.py): chosen only
 by the worker's configuration, on the first mesh only for a problem with one natural start,
-MUMPS whenever it is unavailable; and, where MKL is installed, the same optimum as MUMPS."""
+MUMPS whenever it is unavailable; and, where MKL is installed, the same optimum as MUMPS,
+each mesh's record naming its solver."""
 
 from __future__ import annotations
 
@@ -56,9 +57,12 @@ def test_pardiso_refines_to_the_optimum_mumps_finds(monkeypatch):
     s = ErgometerPredictiveSettings(duration=1.0, guess_final_angle=4.0, solver=solver)
     monkeypatch.setenv(pardiso.SOLVER_ENV, "mumps")
     ref = run(ep.PROBLEM, s)
+    assert {m["linear_solver"] for m in ref.convergence["meshes"]} == {"mumps"}
     monkeypatch.setenv(pardiso.SOLVER_ENV, "pardiso")
     assert pardiso.linear_solver(0) == "mumps" and pardiso.linear_solver(1) == "pardiso"
     assert pardiso.linear_solver(0, first_mesh_too=True) == "pardiso"
     got = run(ep.PROBLEM, s)
     assert got.summary["success"] and got.convergence["converged"]
+    solvers = [m["linear_solver"] for m in got.convergence["meshes"]]  # the record says which
+    assert solvers[0] == "mumps" and set(solvers[1:]) == {"pardiso"}
     assert got.summary["objective"] == pytest.approx(ref.summary["objective"], rel=1e-4)

@@ -104,6 +104,7 @@ class SolverStats:
     t_build: float  # s, transcription + nlpsol construction (derivatives included)
     t_solve: float  # s, IPOPT wall time
     cancelled: bool = False
+    linear_solver: str = "mumps"  # IPOPT's, which the answer's last digits depend on
     timings: dict = field(default_factory=dict)  # t_wall_* and n_call_* of IPOPT functions
 
     def to_dict(self) -> dict:
@@ -256,6 +257,7 @@ class IpoptSolver:
             t_build=self.t_build,
             t_solve=t_solve,
             cancelled=bool(self.cb is not None and self.cb.cancelled),
+            linear_solver=self.options.linear_solver,
             timings=timings,
         )
         return NlpSolution(

@@ -853,6 +853,7 @@ def _mesh_record(
         "n_intervals": n_int,
         "objective": sol.objective,
         "iterations": st["iterations"],
+        "linear_solver": st.get("linear_solver", "mumps"),  # a child's, when adopted
         "status": st["status"],
         "success": st["success"],
         "max_defect": sol.accuracy["max_defect"],
