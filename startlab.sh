@@ -33,8 +33,9 @@ ensure_installed() {
 
 ensure_mkl() {
   # Optional: Intel MKL PARDISO as IPOPT's linear solver (STARTLAB_LINEAR_SOLVER=pardiso,
-  # worker/ocp/pardiso.py), installed without its dependencies (the sequential layer only).
-  [ "${STARTLAB_LINEAR_SOLVER:-mumps}" = "pardiso" ] || return 0
+  # worker/ocp/pardiso.py), installed without its dependencies (the sequential layer only);
+  # `ensure_mkl always` for the tests, which cover that path too.
+  [ "${1:-}" = "always" ] || [ "${STARTLAB_LINEAR_SOLVER:-mumps}" = "pardiso" ] || return 0
   ls "$VENV"/lib/libmkl_rt.so* >/dev/null 2>&1 ||
     "$VENV/bin/python" -m pip install -qq --no-deps "mkl==2026.2.2"
   "$VENV/bin/python" -c 'from worker.ocp.pardiso import pardiso_library as p; print("PARDISO:", p() or "unavailable, using MUMPS")' >&2
@@ -45,7 +46,7 @@ cmd="${1:-help}"
 [ $# -gt 0 ] && shift
 case "$cmd" in
   up)   ensure_installed; ensure_mkl; exec "$VENV/bin/startlab" up "$@" ;;
-  test) ensure_installed; ensure_mkl; exec "$VENV/bin/python" -m pytest -n "${STARTLAB_TEST_WORKERS:-2}" --dist loadfile "$@" ;;
+  test) ensure_installed; ensure_mkl always; exec "$VENV/bin/python" -m pytest -n "${STARTLAB_TEST_WORKERS:-2}" --dist loadfile "$@" ;;
   help|-h|--help)
         sed -n '2,5p' "$0" | sed 's/^# \{0,1\}//' ;;
   *)    ensure_installed; exec "$VENV/bin/startlab" "$cmd" "$@" ;;

@@ -66,3 +66,56 @@ def test_pardiso_refines_to_the_optimum_mumps_finds(monkeypatch):
     solvers = [m["linear_solver"] for m in got.convergence["meshes"]]  # the record says which
     assert solvers[0] == "mumps" and set(solvers[1:]) == {"pardiso"}
     assert got.summary["objective"] == pytest.approx(ref.summary["objective"], rel=1e-4)
+
+
+@pytest.mark.skipif(pardiso.find_mkl() is None, reason="MKL (pip install --no-deps mkl) absent")
+@pytest.mark.parametrize("second_start", [False, True], ids=["meshes in turn", "child ahead"])
+def test_a_failed_pardiso_mesh_is_solved_again_with_mumps(monkeypatch, second_start):
+    """PARDISO is not robust on every mesh (ocp README, Findings): a PARDISO solve that
+    fails leaves the mesh to MUMPS from the same start, so the answer is MUMPS's and the
+    mesh's record says what happened, also when a child solved it while the second start
+    ran. The failure is forced: PARDISO's solves are given two iterations."""
+    from worker.ocp import ipopt
+
+    solver = SolverSettings(mesh=15, max_meshes=3, jit=False, second_start=second_start)
+    s = ErgometerPredictiveSettings(duration=1.0, guess_final_angle=4.0, solver=solver)
+    monkeypatch.setenv(pardiso.SOLVER_ENV, "mumps")
+    ref = run(ep.PROBLEM, s)
+    real = ipopt.pardiso_options
+    monkeypatch.setattr(
+        ipopt,
+        "pardiso_options",
+        lambda name: {**real(name), "max_iter": 2} if name == "pardiso" else real(name),
+    )
+    monkeypatch.setenv(pardiso.SOLVER_ENV, "pardiso")
+    got = run(ep.PROBLEM, s)
+    assert got.summary["success"] and got.convergence["converged"]
+    later = got.convergence["meshes"][1:]
+    assert later and all(m["linear_solver"] == "mumps" for m in later)
+    assert all(
+        "PARDISO Maximum_Iterations_Exceeded after 2 iterations" in m["guard"] for m in later
+    )
+    assert got.summary["objective"] == pytest.approx(ref.summary["objective"], rel=1e-9)
+    if second_start:
+        assert all(m["solved_ahead"]["used"] for m in later)
+
+
+def test_a_pardiso_solve_is_stopped_once_it_leaves_the_feasibility_it_had_reached():
+    """The divergence seen with PARDISO (ocp README, Findings: 1e-3 feasible near the
+    optimum, then steps of norm 1e3 and more) stops the solve, so MUMPS takes over early; a
+    warm start's own infeasibility and a healthy path's rise (MUMPS's: ~5e-6 to ~3e-3) do
+    not."""
+    from worker.ocp.ipopt import IterationInfo
+    from worker.ocp.mesh import PardisoDivergence
+
+    def path(inf_pr):
+        watch, seen = PardisoDivergence(), []
+        cb = watch.around(lambda info: seen.append(info.iteration))
+        for k, v in enumerate(inf_pr):
+            if cb(IterationInfo(k, 0.0, v, 0.0, 1, 200)) is False:
+                break
+        return watch.tripped_at, seen
+
+    assert path([0.54, 0.3, 5e-6, 2.5e-4, 2.9e-3, 1e-7]) == (None, [0, 1, 2, 3, 4, 5])
+    assert path([0.54, 1e-3 / 2, 0.2, 1.8, 7.3]) == (3, [0, 1, 2])
+    assert path([5.0, 8.0, 2.0, 1.5]) == (None, [0, 1, 2, 3])  # never close: not diverged

@@ -325,7 +325,7 @@ def solve_refined(
                     solution = adopt(
                         stage.ocp, mesh, settings.scheme, sol, sig, saved_settings, jit=settings.jit
                     )
-                    guard_note, t_lost = None, 0.0
+                    guard_note, t_lost = answer.get("guard"), 0.0  # the child's note
                 else:
                     solution, guard_note, t_lost = _solve_guarded(
                         stage.ocp,
@@ -512,7 +512,7 @@ class SecondStart:
             bound = int(shared[0])
             return not (bound and shared[1] > bound)
 
-        sol, _, _ = _solve_guarded(
+        sol, note, _ = _solve_guarded(
             self.ocp, self.mesh, guess, self.settings, bounded, 0, self.saved
         )
         if sol.stats["cancelled"]:  # past its bound: the parent reads nothing else
@@ -522,7 +522,7 @@ class SecondStart:
             "objective": sol.objective,
             "ok": bool(sol.success and not flagged),
             "iterations_total": int(shared[1]),
-            **SolveAhead.answer(sol),
+            **SolveAhead.answer(sol, note),
         }
 
     def around(self, callback: ProgressCallback | None) -> ProgressCallback:
@@ -660,15 +660,16 @@ class SolveAhead:
         start = hooks.start(k, stage.ocp, mesh, None)
         if start is None or start.nlp is None:
             return None
-        sol, _, _ = _solve_guarded(
+        sol, note, _ = _solve_guarded(
             stage.ocp, mesh, start, settings, self.progress.write, k, self.saved
         )
-        return {k: self.answer(sol)}
+        return {k: self.answer(sol, note)}
 
     @staticmethod
-    def answer(sol: Solution) -> dict:
-        """What the child sends back: its IPOPT outcome and, solved, its NLP solution (point,
-        multipliers, objective, stats) for this process to adopt (`solve.adopt`)."""
+    def answer(sol: Solution, note: str | None = None) -> dict:
+        """What the child sends back: its IPOPT outcome, `_solve_guarded`'s note and, solved,
+        its NLP solution (point, multipliers, objective, stats) for this process to adopt
+        (`solve.adopt`)."""
         nlp = sol._nlp if sol.success else None
         solution = None
         if nlp is not None:
@@ -680,6 +681,7 @@ class SolveAhead:
             "t": sol.stats["t_build"] + sol.stats["t_solve"],
             "solution": solution,
             "signature": nlp["signature"] if nlp is not None else None,
+            "guard": note,
         }
 
     def _read(self, callback: ProgressCallback | None) -> tuple[dict | None, str | None, float]:
@@ -752,7 +754,7 @@ class NextMeshAhead(SolveAhead):
             stage = hooks.stage(relax=False)
             mesh = hooks.mesh(settings.mesh * 2**k)
             start = _start_of(hooks, k, stage, mesh, prev, settings)
-            sol, _, _ = _solve_guarded(
+            sol, note, _ = _solve_guarded(
                 stage.ocp,
                 mesh,
                 start,
@@ -762,7 +764,7 @@ class NextMeshAhead(SolveAhead):
                 self.saved,
                 hooks.one_start,
             )
-            answers[k] = self.answer(sol)
+            answers[k] = self.answer(sol, note)
             check = hooks.check(sol)
             if not sol.success or _accepted(sol, check, _change(sol, previous), False, settings):
                 break
@@ -883,7 +885,9 @@ def _solve_guarded(
     """Solve one mesh under the dual blow-up guard: (solution, note, seconds lost). A tripped
     guard re-solves from the same start with ipopt mu_max = settings.guard_mu_max. Not applied
     from the start because it changes the iteration path of healthy solves (ocp README).
-    one_start: the problem has one natural start (`ipopt_options`)."""
+    A PARDISO solve that fails or diverges (`PardisoDivergence`) is re-solved with MUMPS from
+    the same start (pardiso.py). one_start: the problem has one natural start
+    (`ipopt_options`)."""
     opts = ipopt_options(settings, k, one_start)
     if start is not None and start.nlp is not None:  # a stored solution with its multipliers
         opts = replace(opts, warm_start=True)
@@ -896,6 +900,60 @@ def _solve_guarded(
         "n_threads": settings.threads,
         "jit": settings.jit,
     }
+    if opts.linear_solver != "pardiso":
+        return _solve_under_guard(ocp, mesh, start, settings, opts, callback, common)
+    watch = PardisoDivergence()
+    solution, note, t_lost = _solve_under_guard(
+        ocp, mesh, start, settings, opts, watch.around(callback), common
+    )
+    if solution.success or (solution.stats["cancelled"] and watch.tripped_at is None):
+        return solution, note, t_lost  # solved, or cancelled by the caller
+    st = solution.stats
+    why = "diverged" if watch.tripped_at is not None else st["status"]
+    fallback = f"PARDISO {why} after {st['iterations']} iterations; re-solved with MUMPS"
+    t_lost += st["t_build"] + st["t_solve"]
+    mumps = replace(opts, linear_solver="mumps")
+    solution, again, t_again = _solve_under_guard(
+        ocp, mesh, start, settings, mumps, callback, common
+    )
+    return solution, "; ".join(n for n in (note, fallback, again) if n), t_lost + t_again
+
+
+class PardisoDivergence:
+    """Iteration callback part: False (stop) once a PARDISO solve that had come within
+    CLOSE_INF_PR of feasibility is back above FAR_INF_PR: PARDISO's inaccurate solves near an
+    optimum sent one athlete's 200-interval mesh off with steps of norm 1e3-1e8 (ocp README,
+    Findings), where MUMPS's healthy solves never rose above ~3e-3 once that close."""
+
+    CLOSE_INF_PR = 1e-3
+    FAR_INF_PR = 1.0
+
+    def __init__(self) -> None:
+        self.best, self.tripped_at = float("inf"), None
+
+    def around(self, callback: ProgressCallback | None) -> ProgressCallback:
+        """This check first, then `callback` (if any)."""
+
+        def both(info: IterationInfo):
+            self.best = min(self.best, info.inf_pr)
+            if self.best < self.CLOSE_INF_PR and info.inf_pr > self.FAR_INF_PR:
+                self.tripped_at = info.iteration
+                return False
+            return callback(info) if callback is not None else None
+
+        return both
+
+
+def _solve_under_guard(
+    ocp: OCP,
+    mesh,
+    start: Guess | None,
+    settings: RefinementSettings,
+    opts: IpoptOptions,
+    callback: ProgressCallback | None,
+    common: dict,
+) -> tuple[Solution, str | None, float]:
+    """`_solve_guarded`'s dual blow-up guard around one solve with `opts`."""
     if settings.guard_inf_du is None:
         return solve(ocp, mesh, settings.scheme, start, opts, callback, **common), None, 0.0
     guard = DualBlowupGuard(settings.guard_inf_du, settings.guard_iterations)

@@ -15,7 +15,10 @@ PARDISO everywhere another optimum: on a problem with many optima the first mesh
 Not the default: over four new athletes cold (2026-12-25, ocp README Findings) three reached
 MUMPS's optima 20-30 % sooner, but the fourth's 200-interval mesh ran to 1000 iterations
 and ended flagged, not converged (MUMPS: 285 iterations, converged); no setting of IPOPT's
-PARDISO options tried solved both it and the tracking fit (ocp README Findings).
+PARDISO options tried solved both it and the tracking fit (ocp README Findings). So a
+PARDISO mesh that fails, or diverges after nearly reaching feasibility
+(`mesh.PardisoDivergence`), is solved again with MUMPS from the same start, and its
+record says so (`guard`).
 A problem with one natural start (no second start: a tracking fit starts from its trial)
 uses PARDISO on its first mesh too: the synthetic 5.5 s tracking fit (2026-12-25) reached
 MUMPS's fit (objective within 3e-9 relative, the same inertia) in 141 s against 258 s, its
