@@ -100,22 +100,33 @@ def test_a_failed_pardiso_mesh_is_solved_again_with_mumps(monkeypatch, second_st
         assert all(m["solved_ahead"]["used"] for m in later)
 
 
-def test_a_pardiso_solve_is_stopped_once_it_leaves_the_feasibility_it_had_reached():
-    """The divergence seen with PARDISO (ocp README, Findings: 1e-3 feasible near the
-    optimum, then steps of norm 1e3 and more) stops the solve, so MUMPS takes over early; a
-    warm start's own infeasibility and a healthy path's rise (MUMPS's: ~5e-6 to ~3e-3) do
-    not."""
+def test_a_pardiso_solve_is_stopped_once_it_leaves_the_optimum_it_had_nearly_reached():
+    """The divergence seen with PARDISO (ocp README, Findings: within 1e-3 of an optimum,
+    then steps of norm 1e3 and more) stops the solve, so MUMPS takes over early; a warm
+    start's own infeasibility, a healthy path's rise (MUMPS's near an optimum: ~5e-6 to
+    ~3e-3) and a cold path's jump after a feasible but far from optimal iterate (the tracking
+    fit's: 7e-5 at a dual infeasibility of 4e6, then 8.3) do not."""
     from worker.ocp.ipopt import IterationInfo
     from worker.ocp.mesh import PardisoDivergence
 
-    def path(inf_pr):
+    def path(iterates):
         watch, seen = PardisoDivergence(), []
         cb = watch.around(lambda info: seen.append(info.iteration))
-        for k, v in enumerate(inf_pr):
-            if cb(IterationInfo(k, 0.0, v, 0.0, 1, 200)) is False:
+        for k, (inf_pr, inf_du) in enumerate(iterates):
+            if cb(IterationInfo(k, 0.0, inf_pr, inf_du, 1, 200)) is False:
                 break
         return watch.tripped_at, seen
 
-    assert path([0.54, 0.3, 5e-6, 2.5e-4, 2.9e-3, 1e-7]) == (None, [0, 1, 2, 3, 4, 5])
-    assert path([0.54, 1e-3 / 2, 0.2, 1.8, 7.3]) == (3, [0, 1, 2])
-    assert path([5.0, 8.0, 2.0, 1.5]) == (None, [0, 1, 2, 3])  # never close: not diverged
+    healthy = [
+        (0.54, 0.47),
+        (0.3, 0.2),
+        (5e-6, 1e-4),
+        (2.5e-4, 3.7e-2),
+        (2.9e-3, 4e-4),
+        (1e-7, 1e-9),
+    ]
+    assert path(healthy) == (None, [0, 1, 2, 3, 4, 5])
+    diverging = [(0.54, 0.47), (5e-6, 1e-4), (1e-3, 3e-3), (1.8, 0.37), (7.3, 56.0)]
+    assert path(diverging) == (3, [0, 1, 2])
+    cold = [(8.1, 1.9), (7e-5, 4e6), (8.3, 0.8), (2.0, 0.1), (1e-8, 1e-7)]
+    assert path(cold) == (None, [0, 1, 2, 3, 4])

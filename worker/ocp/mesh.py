@@ -921,11 +921,13 @@ def _solve_guarded(
 
 class PardisoDivergence:
     """Iteration callback part: False (stop) once a PARDISO solve that had come within
-    CLOSE_INF_PR of feasibility is back above FAR_INF_PR: PARDISO's inaccurate solves near an
-    optimum sent one athlete's 200-interval mesh off with steps of norm 1e3-1e8 (ocp README,
-    Findings), where MUMPS's healthy solves never rose above ~3e-3 once that close."""
+    CLOSE of an optimum (primal and dual infeasibility both below it) is back above FAR_INF_PR
+    primal infeasibility: PARDISO's inaccurate solves near an optimum sent one athlete's
+    200-interval mesh off with steps of norm 1e3-1e8 (ocp README, Findings). Of the healthy
+    IPOPT logs of the sprint and the tracking fit measured, none did so; a cold path's primal
+    infeasibility alone did (7e-5 at a dual infeasibility of 4e6, then 8.3)."""
 
-    CLOSE_INF_PR = 1e-3
+    CLOSE = 1e-3
     FAR_INF_PR = 1.0
 
     def __init__(self) -> None:
@@ -935,8 +937,8 @@ class PardisoDivergence:
         """This check first, then `callback` (if any)."""
 
         def both(info: IterationInfo):
-            self.best = min(self.best, info.inf_pr)
-            if self.best < self.CLOSE_INF_PR and info.inf_pr > self.FAR_INF_PR:
+            self.best = min(self.best, max(info.inf_pr, info.inf_du))
+            if self.best < self.CLOSE and info.inf_pr > self.FAR_INF_PR:
                 self.tripped_at = info.iteration
                 return False
             return callback(info) if callback is not None else None
