@@ -64,7 +64,19 @@ if [ -f "$dir/$key.o" ] && cp "$dir/$key.o" "$out" 2>/dev/null; then
   touch "$dir/$key.o"
   exit 0
 fi
-"{cc}" "$@" || exit $?
+# The compiler (its own session: cc1 and as with it) ends with the process that asked for
+# it, e.g. a worker's warm-up stopped with StartLab: CasADi's `sh -c` reparented means that
+# process has died.
+field() { cut -d' ' -f"$2" "/proc/$1/stat" 2>/dev/null; }
+caller=$PPID
+owner=$(field "$caller" 4)
+setsid "{cc}" "$@" &
+job=$!
+while [ -e "/proc/$job" ] && [ "$(field "$job" 3)" != Z ]; do
+  if [ "$(field "$caller" 4)" != "$owner" ]; then kill -s KILL -- "-$job"; exit 1; fi
+  sleep 0.1
+done
+wait "$job" || exit $?
 mkdir -p "$dir" && cp "$out" "$dir/$key.o.$$" && mv "$dir/$key.o.$$" "$dir/$key.o"
 exit 0
 """
@@ -150,8 +162,9 @@ _prepared: dict[tuple, tuple[Path, Path] | str] = {}
 
 
 def _prepare(cc: str, root: Path, flags: tuple[str, ...]) -> tuple[Path, Path] | str:
-    if shutil.which("sha256sum") is None:
-        return "sha256sum (coreutils) not found for the object cache"
+    for tool, package in (("sha256sum", "coreutils"), ("setsid", "util-linux")):
+        if shutil.which(tool) is None:
+            return f"{tool} ({package}) not found for the object cache"
     tag = hashlib.sha256(f"{cc}\n{_compiler_id(cc)}\n{' '.join(flags)}".encode()).hexdigest()
     objects = root / tag[:16]
     try:
