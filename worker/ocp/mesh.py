@@ -224,19 +224,18 @@ class RefinementHooks:
         before the convergence test (e.g. to keep it, or to publish a preliminary answer)."""
 
 
-class DualBlowupGuard:
-    """Iteration callback part: False (stop) once the dual infeasibility has stayed above
-    `threshold` for `patience` consecutive iterations (settings.guard_inf_du and
-    guard_iterations). Guards against a cold-start pathology of IPOPT's adaptive barrier on
-    the thesis problems: the multipliers blow up and each iteration gets slow (ocp README)."""
+class IterationGuard:
+    """Iteration callback part that stops a solve (False) once its rule `tripped` holds,
+    remembering the iteration (`tripped_at`)."""
 
-    def __init__(self, threshold: float, patience: int) -> None:
-        self.threshold, self.patience = threshold, patience
-        self.run, self.tripped_at = 0, None
+    tripped_at: int | None = None
+
+    def tripped(self, info: IterationInfo) -> bool:
+        raise NotImplementedError
 
     def __call__(self, info: IterationInfo) -> bool:
-        self.run = self.run + 1 if info.inf_du > self.threshold else 0
-        if self.run >= self.patience:
+        """False (stop) once tripped."""
+        if self.tripped(info):
             self.tripped_at = info.iteration
             return False
         return True
@@ -250,6 +249,20 @@ class DualBlowupGuard:
             return callback(info) if callback is not None else None
 
         return both
+
+
+class DualBlowupGuard(IterationGuard):
+    """Stops once the dual infeasibility has stayed above `threshold` for `patience`
+    consecutive iterations (settings.guard_inf_du and guard_iterations). Guards against a
+    cold-start pathology of IPOPT's adaptive barrier on the thesis problems: the multipliers
+    blow up and each iteration gets slow (ocp README)."""
+
+    def __init__(self, threshold: float, patience: int) -> None:
+        self.threshold, self.patience, self.run = threshold, patience, 0
+
+    def tripped(self, info: IterationInfo) -> bool:
+        self.run = self.run + 1 if info.inf_du > self.threshold else 0
+        return self.run >= self.patience
 
 
 def ipopt_options(
@@ -919,31 +932,23 @@ def _solve_guarded(
     return solution, "; ".join(n for n in (note, fallback, again) if n), t_lost + t_again
 
 
-class PardisoDivergence:
-    """Iteration callback part: False (stop) once a PARDISO solve that had come within
-    CLOSE of an optimum (primal and dual infeasibility both below it) is back above FAR_INF_PR
-    primal infeasibility: PARDISO's inaccurate solves near an optimum sent one athlete's
-    200-interval mesh off with steps of norm 1e3-1e8 (ocp README, Findings). Of the healthy
-    IPOPT logs of the sprint and the tracking fit measured, none did so; a cold path's primal
-    infeasibility alone did (7e-5 at a dual infeasibility of 4e6, then 8.3)."""
+class PardisoDivergence(IterationGuard):
+    """Stops a PARDISO solve that had come within CLOSE of an optimum (primal and dual
+    infeasibility both below it) once it is back above FAR_INF_PR primal infeasibility:
+    PARDISO's inaccurate solves near an optimum sent one athlete's 200-interval mesh off with
+    steps of norm 1e3-1e8 (ocp README, Findings). Of the healthy IPOPT logs of the sprint and
+    the tracking fit measured, none did so; a cold path's primal infeasibility alone did (7e-5
+    at a dual infeasibility of 4e6, then 8.3)."""
 
     CLOSE = 1e-3
     FAR_INF_PR = 1.0
 
     def __init__(self) -> None:
-        self.best, self.tripped_at = float("inf"), None
+        self.best = float("inf")
 
-    def around(self, callback: ProgressCallback | None) -> ProgressCallback:
-        """This check first, then `callback` (if any)."""
-
-        def both(info: IterationInfo):
-            self.best = min(self.best, max(info.inf_pr, info.inf_du))
-            if self.best < self.CLOSE and info.inf_pr > self.FAR_INF_PR:
-                self.tripped_at = info.iteration
-                return False
-            return callback(info) if callback is not None else None
-
-        return both
+    def tripped(self, info: IterationInfo) -> bool:
+        self.best = min(self.best, max(info.inf_pr, info.inf_du))
+        return self.best < self.CLOSE and info.inf_pr > self.FAR_INF_PR
 
 
 def _solve_under_guard(
