@@ -7,6 +7,7 @@ their default settings; with `--old CHECKOUT`, the same jobs in an older checkou
     OMP_NUM_THREADS=1 .venv/bin/python bench/bench_answers.py tracking --source DIR [--old ..]
     OMP_NUM_THREADS=1 .venv/bin/python bench/bench_answers.py standing [--old ..]
     OMP_NUM_THREADS=1 .venv/bin/python bench/bench_answers.py sweep [--old ..]
+    OMP_NUM_THREADS=1 .venv/bin/python bench/bench_answers.py linear-solver
 
 Each job runs in a fresh process (as the worker's child per solve) through
 `worker.problems.entry.run_problem`, the job service's own entry; the queue's own overhead is
@@ -52,6 +53,7 @@ print(json.dumps({"t_total": time.perf_counter() - t0, "first": first}))
 """
 
 PARDISO = {"STARTLAB_LINEAR_SOLVER": "pardiso"}  # worker/ocp/pardiso.py, when MKL is installed
+MUMPS = {"STARTLAB_LINEAR_SOLVER": "mumps"}
 NEW_ATHLETE = {"height_m": 1.82, "mass_kg": 92.0}  # +1.1 % height, +2.2 % mass
 EXTRA: dict = {}  # --settings: merged into every job of this checkout (not the old one's)
 
@@ -256,6 +258,34 @@ def standing(args) -> None:
             )
 
 
+ATHLETES = [(1.82, 92.0), (1.77, 88.0), (1.83, 88.0), (1.78, 92.5)]  # m, kg: 1.1-2.8 % off
+
+
+def linear_solver(args) -> None:
+    """Four new athletes 1.1-2.8 % from the default one, cold (no stored start): every mesh
+    on MUMPS (the default) against MKL PARDISO on the refined meshes (opt-in, a failed or
+    diverging PARDISO mesh solved again with MUMPS), the same run, cached objects."""
+    if find_mkl() is None:
+        raise SystemExit("MKL is not installed: pip install --no-deps mkl==2026.2.2")
+    kind = "ergometer-predictive"
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        job(ROOT, kind, {}, tmp / "jit", tmp / "warm")  # compiles once, outside the figures
+        totals = {"mumps": 0.0, "pardiso": 0.0}
+        for height, mass in ATHLETES:
+            s = {"athlete": {"height_m": height, "mass_kg": mass}, **COLD}
+            mumps = job(ROOT, kind, s, tmp / "jit", None, **MUMPS)
+            pardiso = job(ROOT, kind, s, tmp / "jit", None, **PARDISO)
+            show(f"{height} m, {mass} kg, every mesh MUMPS", mumps)
+            show(f"{height} m, {mass} kg, PARDISO on refined meshes", pardiso, mumps, "MUMPS")
+            totals["mumps"] += mumps["t_total"]
+            totals["pardiso"] += pardiso["t_total"]
+        print(
+            f"four athletes: MUMPS {totals['mumps']:.1f} s, PARDISO {totals['pardiso']:.1f} s "
+            f"({totals['mumps'] / totals['pardiso']:.2f}x)"
+        )
+
+
 SWEEP_BASE = {"duration": 2.0, "solver": {"second_start": False}}
 SWEEP_GRID = [  # 4 initial crank angles x 4 crank lengths, in the order a sweep creates them
     {"initial_crank": [a, a], "bicycle": {"crank_length": c}}
@@ -318,7 +348,9 @@ def sweep(args) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("problem", choices=["predictive", "tracking", "standing", "sweep"])
+    ap.add_argument(
+        "problem", choices=["predictive", "tracking", "standing", "sweep", "linear-solver"]
+    )
     ap.add_argument("--old", help="an older StartLab checkout to time the same jobs in")
     ap.add_argument("--source", help="tracking: directory of the synthetic source result")
     ap.add_argument(
@@ -331,7 +363,13 @@ def main() -> None:
     print(
         f"{time.strftime('%Y-%m-%d %H:%M')}  {os.cpu_count()} cores  settings {EXTRA}", flush=True
     )
-    run = {"predictive": predictive, "tracking": tracking, "standing": standing, "sweep": sweep}
+    run = {
+        "predictive": predictive,
+        "tracking": tracking,
+        "standing": standing,
+        "sweep": sweep,
+        "linear-solver": linear_solver,
+    }
     run[args.problem](args)
 
 
